@@ -1,0 +1,250 @@
+"""The ``biped`` domain: a 21-DoF, 1.8 m, 75 kg humanoid walking on flat or rough ground.
+
+Built like ``dm_control/suite/walker.py``: a ``Physics`` with named readings, one ``Task`` class,
+and tasks as functions (``walk``, ``rough``) registered in ``SUITE``.
+
+Time steps (defaults): physics 1 ms (``biped.xml``), control 2 ms (500 Hz torque feedback); a probe
+fell within a few steps at 250 Hz and 1 ms physics was the most robust.
+"""
+from __future__ import annotations
+
+import collections
+import os
+
+import numpy as np
+from dm_control.rl import control
+from dm_control.suite import base
+from dm_control.utils import containers
+from dm_control import mujoco
+from dm_control.mujoco.wrapper import mjbindings
+
+from suites import readings, terrain
+
+_XML = os.path.join(os.path.dirname(__file__), "biped.xml")
+
+DEFAULT_CONTROL_TIMESTEP = 0.002
+DEFAULT_TIME_LIMIT = 30.0
+V_REF = 1.2  # m/s, paper Section VI-A
+# Standing pose: slight knee flexion, ankle compensates so the sole stays flat.
+STANDING_POSE = {"knee": 0.10, "ankle_y": -0.05, "hip_y": -0.05}
+
+SUITE = containers.TaggedTasks()
+
+
+def get_model_and_assets():
+    """The MJCF string and its (empty) asset dict, as dm_control suites return them."""
+    with open(_XML) as f:
+        return f.read(), {}
+
+
+class Physics(mujoco.Physics):
+    """Biped physics with named readings (all world frame, SI units)."""
+
+    diverged = False
+
+    def _layout(self) -> readings.SensorLayout:
+        if getattr(self, "_sensor_layout", None) is None:
+            self._sensor_layout = readings.SensorLayout.from_model(self.model.ptr)
+        return self._sensor_layout
+
+    def readings(self) -> dict[str, np.ndarray]:
+        """Every observation of :func:`suites.readings.observe` for this robot."""
+        d = self.data
+        return readings.observe(d.qpos, d.qvel, d.sensordata, self._layout())
+
+    def com_position(self) -> np.ndarray:
+        return self._layout()(self.data.sensordata, "com")
+
+    def com_velocity(self) -> np.ndarray:
+        return self._layout()(self.data.sensordata, "com_vel")
+
+    def xcom(self) -> np.ndarray:
+        """Extrapolated centre of mass x + v / ω0, ω0 = sqrt(g / l)."""
+        return readings.xcom(self.com_position(), self.com_velocity())
+
+    def pelvis_orientation(self) -> np.ndarray:
+        """Roll, pitch, yaw of the pelvis (rad)."""
+        return readings.quat_to_rpy(self.data.qpos[3:7])
+
+    def pelvis_angular_velocity(self) -> np.ndarray:
+        return self._layout()(self.data.sensordata, "pelvis_angvel")
+
+    def pelvis_height(self) -> float:
+        return float(self.data.qpos[2])
+
+    def joint_angles(self) -> np.ndarray:
+        return self.data.qpos[7:].copy()
+
+    def joint_velocities(self) -> np.ndarray:
+        return self.data.qvel[6:].copy()
+
+    def foot_forces(self) -> np.ndarray:
+        """Normal contact force (N) under [heel, toe] of the [left, right] foot, shape [2, 2]."""
+        names = ("heel_left", "toe_left", "heel_right", "toe_right")
+        return self._layout()(self.data.sensordata, *names).reshape(2, 2)
+
+    def foot_positions(self) -> np.ndarray:
+        """Sole centre of the [left, right] foot, shape [2, 3]."""
+        return self._layout()(self.data.sensordata, "sole_left", "sole_right").reshape(2, 3)
+
+    def forward_speed(self) -> float:
+        """Forward (x) velocity of the centre of mass."""
+        return float(self.com_velocity()[0])
+
+    def step(self, nstep: int = 1) -> None:
+        """Steps like dm_control, but a diverging simulation sets ``diverged`` instead of raising.
+
+        The task then ends the episode as a fall (see ``Biped.get_termination``).
+        """
+        try:
+            super().step(nstep)
+        except control.PhysicsError:
+            self.diverged = True
+        if not np.all(np.isfinite(self.data.qpos)):
+            self.diverged = True
+
+
+def set_terrain(physics: Physics, heights: np.ndarray | None) -> None:
+    """Puts ``heights`` (metres, [nrow, ncol]) on the ground patch, or flat floor for ``None``."""
+    model = physics.model
+    floor, patch = model.name2id("floor", "geom"), model.name2id("terrain", "geom")
+    rough = heights is not None
+    model.geom_contype[floor], model.geom_conaffinity[floor] = (0, 0) if rough else (1, 2)
+    model.geom_contype[patch], model.geom_conaffinity[patch] = (1, 2) if rough else (0, 0)
+    model.geom_pos[patch][2] = 0.0 if rough else -10.0
+    model.geom_rgba[floor][3] = 0.0 if rough else 1.0
+    if not rough:
+        return
+    top = max(float(heights.max()), 1e-4)
+    model.hfield_size[0][2] = top
+    model.hfield_data[:] = (heights / top).ravel()
+    if physics._contexts:  # a renderer already exists: upload the new heights (never create one)
+        with physics.contexts.gl.make_current() as ctx:
+            ctx.call(mjbindings.mjlib.mjr_uploadHField, model.ptr, physics.contexts.mujoco.ptr, 0)
+
+
+class Biped(base.Task):
+    """Walk forward at ``v_ref`` from standing, on flat ground or on rough ground.
+
+    Episodes end (termination, discount 0) on a fall: pelvis pitch beyond ``max_pitch``, roll
+    beyond ``max_roll`` or pelvis below ``min_height`` (paper Section V-A), or a diverging
+    simulation. ``step_limit`` (walking steps, None = unlimited) ends it as success (truncation).
+    """
+
+    def __init__(self, max_height: float = 0.0, terrain_seed: int | None = None,
+                 v_ref: float = V_REF, init_noise: float = 0.02, flat_length: float = 3.5,
+                 max_pitch: float = 0.8, max_roll: float = 0.6, min_height: float = 0.6,
+                 step_limit: int | None = None, rough: bool = False, random=None):
+        checks = {"max_height": max_height, "v_ref": v_ref, "init_noise": init_noise,
+                  "flat_length": flat_length, "max_pitch": max_pitch, "max_roll": max_roll,
+                  "min_height": min_height}
+        for key, value in checks.items():
+            if not np.isfinite(value) or value < 0:
+                raise ValueError(f"biped task kwarg {key!r} must be finite and >= 0, got {value!r}")
+        if step_limit is not None and step_limit < 1:
+            raise ValueError(f"biped task kwarg 'step_limit' must be >= 1 or None, got {step_limit!r}")
+        self.max_height, self.terrain_seed, self.rough = float(max_height), terrain_seed, rough
+        self.v_ref, self.init_noise, self.flat_length = v_ref, init_noise, flat_length
+        self.fall_limits = dict(max_pitch=max_pitch, max_roll=max_roll, min_height=min_height)
+        self.step_limit = step_limit
+        self.heights = None
+        self.steps = readings.StepCounter(1)
+        super().__init__(random=random)
+
+    def make_terrain(self, model) -> np.ndarray | None:
+        """This episode's heights: from ``terrain_seed`` if given, else from the task's RNG."""
+        if not self.rough:
+            return None
+        rng = (self.random if self.terrain_seed is None
+               else np.random.RandomState(self.terrain_seed))
+        nrow, ncol = model.hfield_nrow[0], model.hfield_ncol[0]
+        sx, sy = model.hfield_size[0][:2]
+        return terrain.structures(rng, nrow, ncol, sx, sy, self.max_height, self.flat_length)
+
+    def initialize_episode(self, physics: Physics) -> None:
+        self.heights = self.make_terrain(physics.model)
+        set_terrain(physics, self.heights)
+        physics.diverged = False
+        with physics.reset_context():
+            standing_pose(physics, self.random, self.init_noise)
+        self.steps.reset()
+        super().initialize_episode(physics)
+
+    def get_observation(self, physics: Physics) -> collections.OrderedDict:
+        obs = collections.OrderedDict(physics.readings())
+        obs["time"] = np.array([physics.data.time])
+        obs["step_count"] = self.steps.steps.astype(np.float64)
+        return obs
+
+    def after_step(self, physics: Physics) -> None:
+        self.steps.update(np.array([physics.data.time]), physics.foot_forces().reshape(1, 4),
+                          physics.foot_positions().reshape(1, 6))
+
+    def get_termination(self, physics: Physics):
+        if physics.diverged:
+            return 0.0
+        r = physics.readings()
+        if readings.fallen(r["pelvis_pos"], r["pelvis_rpy"], **self.fall_limits):
+            return 0.0
+        if self.step_limit is not None and self.steps.steps[0] >= self.step_limit:
+            return 1.0  # success: dm_control ends the episode with discount 1 (truncation)
+        return None
+
+    def get_reward(self, physics: Physics) -> float:
+        if physics.diverged:
+            return 0.0
+        return float(walking_reward(physics.forward_speed(), physics.pelvis_orientation(), self.v_ref))
+
+
+def walking_reward(speed, pelvis_rpy, v_ref: float):
+    """Upright walking at ``v_ref``: exp(-((v - v_ref) / 0.5)^2) * cos(pitch) * cos(roll).
+
+    A generic RL reward for the task; the paper's own objectives (fitness (5)-(9), reward (14))
+    live in :mod:`b4lc_torch.fitness`.
+    """
+    return (np.exp(-((speed - v_ref) / 0.5) ** 2) * np.cos(pelvis_rpy[..., 1])
+            * np.cos(pelvis_rpy[..., 0]))
+
+
+def standing_pose(physics: Physics, random: np.random.RandomState, noise: float) -> None:
+    """Quiet standing with both soles on the ground at x = 0, plus uniform joint-angle noise."""
+    model, data = physics.model.ptr, physics.data.ptr
+    data.qpos[:] = model.qpos0
+    for leg in readings.LEGS:
+        for joint, angle in STANDING_POSE.items():
+            data.qpos[model.jnt_qposadr[model.joint(f"{joint}_{leg}").id]] = angle
+    data.qpos[7:] += random.uniform(-noise, noise, size=model.nq - 7)
+    data.qvel[:] = 0.0
+    data.qvel[0] = random.uniform(-noise, noise)  # a small push of the pelvis
+    # Put the lowest sole corner on the ground (the start is always flat).
+    mjbindings.mjlib.mj_kinematics(model, data)
+    lowest = min(_sole_bottom(model, data, leg) for leg in readings.LEGS)
+    data.qpos[2] -= lowest - 1e-4
+
+
+def _sole_bottom(model, data, leg: str) -> float:
+    g = model.geom(f"foot_{leg}").id
+    corners = np.array([[sx, sy, -1.0] for sx in (-1, 1) for sy in (-1, 1)]) * model.geom_size[g]
+    return float((data.geom_xpos[g] + corners @ data.geom_xmat[g].reshape(3, 3).T)[:, 2].min())
+
+
+def _environment(task: Biped, time_limit, environment_kwargs) -> control.Environment:
+    physics = Physics.from_xml_string(*get_model_and_assets())
+    kwargs = {"control_timestep": DEFAULT_CONTROL_TIMESTEP, **(environment_kwargs or {})}
+    return control.Environment(physics, task, time_limit=time_limit, **kwargs)
+
+
+@SUITE.add("benchmarking")
+def walk(time_limit=DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None, **task_kwargs):
+    """Walk on flat ground at V_ref = 1.2 m/s, starting from standing."""
+    if task_kwargs.get("max_height"):
+        raise ValueError("biped 'walk' is flat ground: use the 'rough' task for max_height > 0")
+    return _environment(Biped(random=random, **task_kwargs), time_limit, environment_kwargs)
+
+
+@SUITE.add("benchmarking")
+def rough(time_limit=DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None, max_height=0.04,
+          **task_kwargs):
+    """Flat for the first ``flat_length`` m (~5 steps), then structures up to ``max_height`` m."""
+    task = Biped(max_height=max_height, rough=True, random=random, **task_kwargs)
+    return _environment(task, time_limit, environment_kwargs)
