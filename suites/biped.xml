@@ -65,7 +65,7 @@
           contype="0" conaffinity="0"/>
 
     <body name="pelvis" pos="0 0 0.954">
-      <camera name="side" pos="0 -4.5 0.1" xyaxes="1 0 0 0 0 1" mode="trackcom"/>
+      <camera name="side" pos="0 -3.2 0.0" xyaxes="1 0 0 0 0 1" mode="trackcom"/>
       <camera name="back" pos="-4 0 0.4" xyaxes="0 -1 0 0.1 0 1" mode="trackcom"/>
       <freejoint name="root"/>
       <site name="pelvis" size="0.02"/>

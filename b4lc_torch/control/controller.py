@@ -1,0 +1,262 @@
+"""B4LC: the whole control hierarchy of the paper's Fig. 1 as one stateless TensorDict module.
+
+Locomotion modes stimulate the walking SPGs, which switch the five walking phases of each leg;
+the active phases stimulate the motor patterns (feed-forward) and the reflexes (feedback), whose
+torques add up at the joints. All of it runs on a batch of B robots, one tensor row per robot.
+
+The controller's memory travels in the tensordict as recurrent state under ``"b4lc"`` (read at
+the root, written to ``("next", "b4lc", ...)``, primed with zeros by :meth:`B4LC.make_primer`),
+so the module works at any batch size and resets with the env's partial resets.
+"""
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torch import nn
+from torchrl.data import Composite, Unbounded
+from torchrl.envs import TensorDictPrimer
+
+from b4lc_torch.control import modes as M
+from b4lc_torch.control import phases as P
+from b4lc_torch.control import reflexes as R
+from b4lc_torch.control.motor_patterns import MotorPatterns
+
+# Joint columns of one leg in ``joint_pos`` (left leg 0-5, right leg 6-11; see suites.readings).
+HIP_X, HIP_Z, HIP_Y, KNEE, ANKLE_Y, ANKLE_X = range(6)
+# Recurrent state: name -> (trailing shape, dtype).
+STATE = {
+    "mode": ((1,), torch.int64), "mode_time": ((1,), torch.float32),
+    "phase": ((2,), torch.int64), "phase_time": ((2,), torch.float32),
+    "leg_clock": ((2,), torch.float32),  # time since the leg's heel strike (stance) or lift-off
+    "cfv_integral": ((1,), torch.float32), "cfv_hold": ((2,), torch.float32),
+    "cfv_clock": ((1,), torch.float32),
+}
+OBS_KEYS = ("joint_pos", "joint_vel", "pelvis_rpy", "pelvis_angvel", "com", "com_vel", "xcom",
+            "foot_pos", "foot_force")
+UNITS = ("leg_propel", "active_hip_swing", "lock_hip", "cfv", "posture", "foot_placement",
+         "knee", "ankle", "holds")
+
+
+class B4LC(TensorDictModuleBase):
+    """The B4LC policy. ``config`` is a preset (see ``configs/controller/hand_tuned.yaml``).
+
+    Reads the env observations ``OBS_KEYS`` and the state ``("b4lc", *STATE)``; writes
+    ``"action"`` (joint torques), the next state, and diagnostics under ``"b4lc"``:
+    ``delta_xcom`` [B, 1], ``lock_hip_torque`` [B, 2], ``("torque", unit)`` and
+    ``("activity", unit)`` for every unit in ``UNITS``. Optional input
+    ``("b4lc", "motor_params")`` [B, 6] overrides the motor-pattern parameters per robot.
+
+    ``cfv`` is the Control-Forward-Velocity slot: any module ``(state [B,2,3], error [B,1],
+    integral [B,1]) -> [B, 2]`` ankle torques, e.g. :class:`~b4lc_torch.control.reflexes.PICFV`
+    or a learned network; ``None`` switches CFV off.
+    """
+
+    def __init__(self, config: dict, cfv: nn.Module | None = None):
+        super().__init__()
+        self.config = config
+        self.dt = float(config["control_timestep"])
+        self.v_ref = float(config["v_ref"])
+        self.contact_force = float(config["contact_force"])
+        self.modes = M.LocomotionModes(**config["modes"])
+        self.phases = P.WalkingPhases(**config["phases"],
+                                      swing_duration=config["motor_patterns"]["ahs_duration"])
+        self.motor_patterns = MotorPatterns(**config["motor_patterns"])
+        self.cfv = cfv
+        self.cfv_period = float(config["cfv"]["update_period"])
+        self.register_buffer("side", torch.tensor([1.0, -1.0]))  # +y is outward for the left leg
+        self.in_keys = list(OBS_KEYS) + [("b4lc", k) for k in STATE]
+        self.out_keys = (["action"] + [("next", "b4lc", k) for k in STATE]
+                         + [("b4lc", "delta_xcom"), ("b4lc", "lock_hip_torque")]
+                         + [("b4lc", g, u) for g in ("torque", "activity") for u in UNITS])
+
+    # -- recurrent state ----------------------------------------------------------------------
+
+    @staticmethod
+    def state_spec(batch_size: torch.Size | tuple = ()) -> Composite:
+        """Spec of the recurrent state, for a ``TensorDictPrimer``."""
+        batch_size = torch.Size(batch_size)
+        return Composite({"b4lc": Composite(
+            {k: Unbounded(shape=(*batch_size, *s), dtype=d) for k, (s, d) in STATE.items()},
+            shape=batch_size)}, shape=batch_size)
+
+    def make_primer(self) -> TensorDictPrimer:
+        """A transform that adds the zero (standing) controller state at every (partial) reset."""
+        return TensorDictPrimer(self.state_spec(), reset_key="_reset", expand_specs=True)
+
+    # -- control step -------------------------------------------------------------------------
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        c, dt = self.config, self.dt
+        s = {k: td.get(("b4lc", k)) for k in STATE}
+        B = td.batch_size[0]
+        q, qd = td.get("joint_pos"), td.get("joint_vel")
+        leg_q, leg_qd = q[:, :12].view(B, 2, 6), qd[:, :12].view(B, 2, 6)
+        rpy, angvel = td.get("pelvis_rpy"), td.get("pelvis_angvel")
+        roll, pitch, yaw = rpy[:, 0:1], rpy[:, 1:2], rpy[:, 2:3]
+        cy, sy = torch.cos(yaw), torch.sin(yaw)
+        # World angular velocity and horizontal vectors in the heading (yaw) frame.
+        rate = torch.cat([cy * angvel[:, 0:1] + sy * angvel[:, 1:2],
+                          -sy * angvel[:, 0:1] + cy * angvel[:, 1:2], angvel[:, 2:3]], -1)
+        feet = td.get("foot_pos").view(B, 2, 3)
+        com, com_vel, xcom = td.get("com"), td.get("com_vel"), td.get("xcom")
+
+        def heading(v):  # [..., 3] -> (forward, lateral) components in the heading frame
+            c_, s_ = (cy[:, 0], sy[:, 0]) if v.dim() == 2 else (cy, sy)
+            return c_ * v[..., 0] + s_ * v[..., 1], -s_ * v[..., 0] + c_ * v[..., 1]
+
+        feet_f, feet_l = heading(feet)                       # [B, 2]
+        (com_f, com_l), (vel_f, vel_l) = heading(com), heading(com_vel)
+        xcom_f, xcom_l = heading(xcom)
+        load = td.get("foot_force").view(B, 2, 2).sum(-1)
+        contact = load > self.contact_force
+        thigh = pitch + leg_q[..., HIP_Y]                    # [B, 2]
+        thigh_rate = rate[:, 1:2] + leg_qd[..., HIP_Y]
+        side_angle = roll + leg_q[..., HIP_X]
+        side_rate = rate[:, 0:1] + leg_qd[..., HIP_X]
+
+        # The supporting foot: legs in weight acceptance / stabilization (both when standing).
+        phase = s["phase"]
+        support = P.in_stance(phase).float()
+        n_support = support.sum(-1, keepdim=True)
+        lead = torch.where(n_support > 0, support / n_support.clamp_min(1), torch.full_like(support, 0.5))
+        foot_f, foot_l = (lead * feet_f).sum(-1, keepdim=True), (lead * feet_l).sum(-1, keepdim=True)
+        fp = c["foot_placement"]
+        swing_target = R.foot_placement_target(fp["theta0"], fp["c_d"], fp["c_v"], com_f[:, None] - foot_f,
+                                               vel_f[:, None])  # [B, 1]
+
+        # -- locomotion modes, SPGs and walking phases --------------------------------------
+        next_phase = self.phases(phase, s["phase_time"], contact, thigh, swing_target)
+        mode, next_phase = self.modes(s["mode"][:, 0], s["mode_time"][:, 0], phase, next_phase)
+        mode = mode[:, None]
+        changed = next_phase != phase
+        phase_time = torch.where(changed, torch.zeros_like(s["phase_time"]), s["phase_time"] + dt)
+        restart = changed & ((next_phase == P.WEIGHT_ACCEPTANCE) | (next_phase == P.LEG_SWING))
+        leg_clock = torch.where(restart, torch.zeros_like(phase_time), s["leg_clock"] + dt)
+        mode_time = torch.where(mode != s["mode"], torch.zeros_like(s["mode_time"]), s["mode_time"] + dt)
+        phase = next_phase
+        standing = mode == M.STANDING
+        walking = ~standing
+        wa, pr, st = phase == P.WEIGHT_ACCEPTANCE, phase == P.PROPULSION, phase == P.STABILIZATION
+        ls, hs = phase == P.LEG_SWING, phase == P.HEEL_STRIKE
+        stance, swing = wa | st, ls | hs
+        # Supporting legs share the trunk posture torque; without one, a propelling leg on the
+        # ground takes it over.
+        support = torch.where(stance.any(-1, keepdim=True), stance, pr & contact).float()
+        weight = support / support.sum(-1, keepdim=True).clamp_min(1)
+
+        # -- motor patterns (feed-forward) ----------------------------------------------------
+        params = td.get(("b4lc", "motor_params"), None)
+        t_lp = torch.where(pr, phase_time, torch.full_like(phase_time, -1.0))
+        t_ahs = torch.where(swing, leg_clock, torch.full_like(leg_clock, -1.0))
+        tau_lp, tau_ahs = self.motor_patterns(t_lp, t_ahs, params)
+
+        # -- reflexes (feedback) --------------------------------------------------------------
+        # Lock Hip and lateral foot placement of the swing leg.
+        tau_lh = torch.where(hs, R.lock_hip(swing_target, thigh, thigh_rate, fp["kp"], fp["kd"]),
+                             torch.zeros_like(thigh))
+        # Leg swing: Active Hip Swing drives the thigh, a soft pull towards the target guides it.
+        guide = R.pd(fp["kp_swing"], fp["kd_swing"], swing_target - thigh, thigh_rate)
+        swing_hip_y = torch.where(ls, tau_ahs + guide, tau_lh)
+        swing_hip_y = torch.where(swing, swing_hip_y, torch.zeros_like(thigh))
+        lat_target = (self.side * fp["lat_theta0"] + fp["lat_c_d"] * (com_l[:, None] - foot_l)
+                      + fp["lat_c_v"] * vel_l[:, None])
+        swing_hip_x = torch.where(swing, R.pd(fp["kp_lat"], fp["kd_lat"], lat_target - side_angle,
+                                              side_rate), torch.zeros_like(thigh))
+        swing_hip_z = torch.where(swing | pr, R.pd(fp["kp_yaw"], fp["kd_yaw"], -leg_q[..., HIP_Z],
+                                                   leg_qd[..., HIP_Z]), torch.zeros_like(thigh))
+        # Trunk posture through the supporting hips, cancelling the other hips' reaction torques.
+        po = c["posture"]
+        trunk = R.trunk_posture(pitch[:, 0], roll[:, 0], yaw[:, 0], rate, po["pitch_ref"], po)   # [B, 3]
+        free = torch.stack([swing_hip_x, swing_hip_z, swing_hip_y], -1)                   # [B, 2, 3]
+        posture = weight[..., None] * (trunk[:, None, :] - (free * (1 - support)[..., None]).sum(1, keepdim=True))
+        hips = posture + free                                                              # [B, 2, 3]
+
+        # Knee: stance locking, propulsion release, swing flexion then extension before landing.
+        kn = c["knee"]
+        # Leg swing flexes the knee for foot clearance, heel strike extends it for landing.
+        swing_knee = torch.where(ls, kn["swing_angle"], kn["landing_angle"])
+        stance_knee = torch.where(wa, kn["acceptance_angle"], kn["stance_angle"])
+        knee_target = torch.where(swing, swing_knee, torch.where(pr, kn["propel_angle"], stance_knee))
+        kp_knee = torch.where(swing, kn["kp_swing"], torch.where(pr, kn["kp_propel"], kn["kp_stance"]))
+        kd_knee = torch.where(swing, kn["kd_swing"], kn["kd_stance"])
+        tau_knee = kp_knee * (knee_target - leg_q[..., KNEE]) - kd_knee * leg_qd[..., KNEE]
+
+        # Ankle: swing foot held at a world pitch (toe up for heel strike), stance ankle compliant;
+        # while standing, an ankle strategy keeps the XcoM over the feet. Roll: sole kept level.
+        an = c["ankle"]
+        foot_pitch = thigh + leg_q[..., KNEE] + leg_q[..., ANKLE_Y]
+        foot_rate = thigh_rate + leg_qd[..., KNEE] + leg_qd[..., ANKLE_Y]
+        swing_ankle = R.pd(an["kp_swing"], an["kd_swing"], an["swing_foot_pitch"] - foot_pitch, foot_rate)
+        stance_ankle = R.pd(an["kp_stance"], an["kd_stance"], -leg_q[..., ANKLE_Y], leg_qd[..., ANKLE_Y])
+        # Both feet down (standing, weight shift of walking initiation): ankle strategy that puts
+        # the XcoM over a target, forward-leaning and over the first stance foot in initiation.
+        double = (wa.all(-1, keepdim=True) & (mode != M.CYCLIC_WALKING)).float()
+        # Initiation targets are ramped in over the first half of the weight shift (a step change
+        # throws the robot), the second half lets the body settle over the stance foot.
+        initiating = (mode == M.INITIATION).float() * (2 * mode_time / self.modes.shift_time).clamp(0, 1)
+        target_f = feet_f.mean(-1, keepdim=True) + an["standing_offset"] + initiating * an["initiation_lean"]
+        shift = 0.5 + initiating * an["weight_shift"] * (self.modes.stance_leg - 0.5)
+        target_l = (shift * feet_l).sum(-1, keepdim=True)
+        balance_y = double * 0.5 * an["standing_gain"] * (xcom_f[:, None] - target_f)
+        # A 10 cm wide foot cannot roll the body sideways: the lateral shift works through the hips,
+        # tilting both legs so that the pelvis moves over the stance foot.
+        balance_x = -double * 0.5 * an["lateral_gain"] * (target_l - xcom_l[:, None])
+        stance_ankle = stance_ankle + balance_y
+        ankle_y = torch.where(swing, swing_ankle, stance_ankle)
+        foot_roll = side_angle + leg_q[..., ANKLE_X]
+        ankle_x = R.pd(an["kp_roll"], an["kd_roll"], -foot_roll, side_rate + leg_qd[..., ANKLE_X])
+
+        # Control Forward Velocity at the ankles of legs on the ground, a new action every period.
+        progress = (leg_clock / c["xcom"]["step_duration"]).clamp(0, 1) * (~swing)
+        cfv_state = torch.stack([com_f[:, None] - feet_f, vel_f[:, None].expand(-1, 2), progress], -1)
+        error = vel_f[:, None] - self.v_ref
+        integral = torch.where(mode == M.CYCLIC_WALKING, (s["cfv_integral"] + error * dt).clamp(-1, 1),
+                               s["cfv_integral"])
+        cfv_clock = s["cfv_clock"] + dt
+        if self.cfv is None:
+            cfv_hold = torch.zeros_like(s["cfv_hold"])
+        else:
+            due = cfv_clock >= self.cfv_period - 1e-6
+            cfv_hold = torch.where(due, self.cfv(cfv_state, error, integral), s["cfv_hold"])
+            cfv_clock = torch.where(due, torch.zeros_like(cfv_clock), cfv_clock)
+        on_ground = (contact | stance | pr).float() * walking
+        ground_share = on_ground / on_ground.sum(-1, keepdim=True).clamp_min(1)
+        tau_cfv = cfv_hold * ground_share
+
+        ankle_y = ankle_y + tau_lp + tau_cfv
+        legs = torch.stack([hips[..., 0] + balance_x, hips[..., 1], hips[..., 2], tau_knee, ankle_y, ankle_x], -1)
+
+        # Hold control of the passive joints: abdomen and arms.
+        ho = c["holds"]
+        rest = q[:, 12:] - q.new_tensor(ho["posture"])
+        holds = torch.cat([R.pd(ho["kp_abdomen"], ho["kd_abdomen"], -rest[:, :3], qd[:, 12:15]),
+                           R.pd(ho["kp_arm"], ho["kd_arm"], -rest[:, 3:], qd[:, 15:])], -1)
+        action = torch.cat([legs.reshape(B, 12), holds], -1)
+
+        # ΔXcom relative to the supporting foot (Xcom Correction); rewards and fitness read it.
+        lead_progress = (lead * progress).sum(-1, keepdim=True)
+        delta_xcom = R.xcom_correction(xcom_f[:, None] - foot_f, lead_progress, self.v_ref,
+                                       c["xcom"]["step_duration"])
+
+        td.set("action", action)
+        new_state = {"mode": mode, "mode_time": mode_time, "phase": phase, "phase_time": phase_time,
+                     "leg_clock": leg_clock, "cfv_integral": integral, "cfv_hold": cfv_hold,
+                     "cfv_clock": cfv_clock}
+        for k, v in new_state.items():
+            td.set(("next", "b4lc", k), v)
+        td.set(("b4lc", "delta_xcom"), delta_xcom)
+        td.set(("b4lc", "lock_hip_torque"), tau_lh)
+        ones = torch.ones_like(thigh)
+        torques = {"leg_propel": tau_lp, "active_hip_swing": torch.where(ls, tau_ahs, 0 * tau_ahs),
+                   "lock_hip": tau_lh, "cfv": tau_cfv, "posture": posture, "foot_placement": free,
+                   "knee": tau_knee, "ankle": torch.stack([ankle_y - tau_lp - tau_cfv, ankle_x], -1),
+                   "holds": holds}
+        activity = {"leg_propel": pr.float(), "active_hip_swing": (t_ahs >= 0).float() * (tau_ahs != 0),
+                    "lock_hip": hs.float(), "cfv": (ground_share > 0).float() * (self.cfv is not None),
+                    "posture": weight, "foot_placement": swing.float(), "knee": ones, "ankle": ones,
+                    "holds": ones[:, :1]}
+        for u in UNITS:
+            td.set(("b4lc", "torque", u), torques[u])
+            td.set(("b4lc", "activity", u), activity[u])
+        return td

@@ -1,0 +1,49 @@
+"""Controller presets: YAML files under ``configs/controller`` (or any path), loaded into B4LC."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+
+from b4lc_torch.control.controller import B4LC
+from b4lc_torch.control.reflexes import PICFV
+
+PRESET_DIR = Path(__file__).resolve().parents[2] / "configs" / "controller"
+
+
+def preset_names() -> list[str]:
+    return sorted(p.stem for p in PRESET_DIR.glob("*.yaml"))
+
+
+def load_config(preset: str | Path) -> dict:
+    """The parameter dict of a preset name (``"hand_tuned"``) or a YAML file path."""
+    path = Path(preset)
+    if path.suffix not in (".yaml", ".yml"):
+        path = PRESET_DIR / f"{preset}.yaml"
+        if not path.is_file():
+            raise ValueError(f"unknown controller preset {str(preset)!r}; "
+                             f"available: {preset_names()} or a path to a .yaml file")
+    if not path.is_file():
+        raise FileNotFoundError(f"controller preset file not found: {path}")
+    with open(path) as f:
+        config = yaml.safe_load(f)
+    if not isinstance(config, dict) or "motor_patterns" not in config:
+        raise ValueError(f"{path} is not a B4LC controller preset (no 'motor_patterns' section)")
+    return config
+
+
+def make_cfv(config: dict, kind: str | None = None):
+    """The CFV slot module: ``"pi"`` (baseline), ``"off"``; learned networks come from checkpoints."""
+    kind = config["cfv"]["kind"] if kind is None else kind
+    if kind == "off":
+        return None
+    if kind == "pi":
+        c = config["cfv"]
+        return PICFV(c["kp"], c["ki"], c["max_torque"])
+    raise ValueError(f"cfv kind {kind!r}: expected 'pi', 'off' (or load a learned CFV checkpoint)")
+
+
+def load_controller(preset: str | Path = "hand_tuned", cfv: str | None = None) -> B4LC:
+    """The B4LC policy of a preset name or YAML path; ``cfv`` overrides the preset's CFV kind."""
+    config = load_config(preset)
+    return B4LC(config, cfv=make_cfv(config, cfv))

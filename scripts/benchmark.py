@@ -1,0 +1,252 @@
+"""Physics throughput of the biped: raw ``mujoco.rollout`` vs the batched TorchRL env vs TorchRL's
+stock ``DMControlWrapper`` (CleanRL style: one file, read it top to bottom).
+
+Every configuration simulates the same model for the same number of *physics* steps
+(``--steps``; physics steps = env steps x N x n_substeps, n_substeps = control / physics timestep),
+from the same initial states (robot i is ``suites.load("biped", task, task_kwargs={"random": seed + i})``
+after its reset), with zero torques. Zero-torque robots fall within ~0.7 s; nothing is reset, the
+fallen robots keep being simulated (a reset would time resets, not steps).
+
+    (a) mujoco.rollout.Rollout(nthread=...)  batch of 32, 1 thread and all cores: the ceiling
+    (b) make_env(task, num_envs=N)           env.step + step_mdp, as a training loop does
+    (c) DMControlWrapper(suites.load(...))   one robot, stepped serially
+    (d) env + controller in the loop         hook, see bench_policy (skipped without b4lc_torch.control)
+
+Usage:  python scripts/benchmark.py --steps 64000 --sizes 1 8 32 --task walk --output bench.json
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+
+import mujoco
+import numpy as np
+import torch
+from mujoco import rollout as mj_rollout
+from torchrl.envs import DMControlWrapper
+from torchrl.envs.utils import step_mdp
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+import suites  # noqa: E402
+from b4lc_torch.envs import make_env  # noqa: E402
+
+ROLLOUT_BATCH = 32
+# (c) only: dm_control auto-resets after a fall or the time limit; these task kwargs switch both
+# off so that the one robot keeps being simulated like the fallen robots of (a) and (b).
+NO_EPISODE_END = {"max_pitch": 1e3, "max_roll": 1e3, "min_height": 0.0, "time_limit": float("inf")}
+
+
+def parse_args() -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--steps", type=int, default=64_000, help="physics steps per configuration")
+    p.add_argument("--sizes", type=int, nargs="+", default=[1, 8, 32], help="num_envs N of (b)")
+    p.add_argument("--task", default="walk", choices=["walk", "rough"])
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--repeats", type=int, default=3, help="timed repeats per row; the best counts")
+    p.add_argument("--threads", type=int, default=os.cpu_count(), help="'all cores' of (a)")
+    p.add_argument("--no-policy", action="store_true", help="skip row (d)")
+    p.add_argument("--output", default=None, help="also write the rows and ratios to this JSON")
+    return p.parse_args()
+
+
+def best_time(run, repeats: int, setup=None) -> tuple[float, float]:
+    """Best wall time of ``run()`` over ``repeats`` (``setup()`` before each, untimed), and the
+    cores it kept busy (process CPU time / wall time): below ``threads`` means the machine was
+    shared or the threads waited on each other (the GIL)."""
+    best = (float("inf"), 0.0)
+    for _ in range(repeats):
+        if setup is not None:
+            setup()
+        cpu, start = time.process_time(), time.perf_counter()
+        run()
+        wall = time.perf_counter() - start
+        best = min(best, (wall, (time.process_time() - cpu) / wall))
+    return best
+
+
+def row(name, n, threads, env_steps, physics_steps, timing, **extra) -> dict:
+    seconds, cores = timing
+    return {"config": name, "N": n, "threads": threads, "env_steps": env_steps,
+            "physics_steps": physics_steps, "seconds": seconds, "cores_busy": cores,
+            "physics_steps_per_s": physics_steps / seconds, **extra}
+
+
+# -- (a) raw mujoco.rollout ---------------------------------------------------------------------
+
+def bench_rollout(task: str, steps: int, nthread: int, seed: int, repeats: int) -> dict:
+    envs = [suites.load("biped", task, task_kwargs={"random": seed + i}) for i in range(ROLLOUT_BATCH)]
+    for env in envs:
+        env.reset()  # standing pose (and, for rough, this robot's terrain in its model)
+    models = [env.physics.model.ptr for env in envs]
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    nstate = mujoco.mj_stateSize(models[0], spec)
+    initial = np.empty((ROLLOUT_BATCH, nstate))
+    for i, env in enumerate(envs):
+        mujoco.mj_getState(models[i], env.physics.data.ptr, initial[i], spec)
+    nstep = steps // ROLLOUT_BATCH
+    control = np.zeros((ROLLOUT_BATCH, 1, models[0].nu))  # broadcast over the nstep steps
+    # Preallocated outputs, so that the timing holds no page faults of fresh arrays.
+    state = np.empty((ROLLOUT_BATCH, nstep, nstate))
+    sensordata = np.empty((ROLLOUT_BATCH, nstep, models[0].nsensordata))
+    datas = [mujoco.MjData(models[0]) for _ in range(nthread)]
+    with mj_rollout.Rollout(nthread=nthread) as pool:  # persistent thread pool
+        def run():
+            pool.rollout(models, datas, initial, control, nstep=nstep, state=state,
+                         sensordata=sensordata)
+        run()  # warm up the pool
+        timing = best_time(run, repeats)
+    fallen = int((state[:, -1, 1 + 2] < 0.6).sum())  # state = [time, qpos, ...]: pelvis z
+    return row("(a) mujoco.rollout", ROLLOUT_BATCH, nthread, nstep, ROLLOUT_BATCH * nstep,
+               timing, fallen=fallen)
+
+
+# -- (b) the project's batched env --------------------------------------------------------------
+
+def step_loop(env, td, action, env_steps: int):
+    """What a training loop does: write the action, ``env.step``, ``step_mdp``; no resets."""
+    for _ in range(env_steps):
+        td.set("action", action)
+        td = step_mdp(env.step(td))
+    return td
+
+
+def bench_env(task: str, n: int, steps: int, seed: int, repeats: int) -> dict:
+    env = make_env(task, num_envs=n, seed=seed)
+    env_steps = steps // (n * env.n_substeps)
+    action = torch.zeros(env.action_spec.shape)
+    box = {}
+
+    def setup():
+        box["td"] = env.reset()
+        step_loop(env, box["td"], action, 2)  # wake the thread pool up; the sims restart below
+        box["td"] = env.reset()
+
+    def run():
+        box["td"] = step_loop(env, box["td"], action, env_steps)
+
+    timing = best_time(run, repeats, setup)
+    fallen = int(box["td"]["terminated"].sum())
+    threads = 1 if env._pool is None else len(env._chunks)
+    env.close()
+    return row("(b) make_env", n, threads, env_steps, env_steps * n * env.n_substeps, timing,
+               fallen=fallen)
+
+
+# -- (c) TorchRL's stock DMControlWrapper -------------------------------------------------------
+
+def bench_dmcontrol(task: str, steps: int, seed: int, repeats: int) -> dict:
+    env = DMControlWrapper(suites.load("biped", task,
+                                       task_kwargs={"random": seed, **NO_EPISODE_END}))
+    n_substeps = env._env._n_sub_steps
+    env_steps = steps // n_substeps
+    action = torch.zeros(env.action_spec.shape, dtype=env.action_spec.dtype)
+    box = {}
+
+    def run():
+        box["td"] = step_loop(env, box["td"], action, env_steps)
+
+    timing = best_time(run, repeats, setup=lambda: box.update(td=env.reset()))
+    fallen = int(box["td"]["pelvis_pos"][2] < 0.6)
+    return row("(c) DMControlWrapper", 1, 1, env_steps, env_steps * n_substeps, timing,
+               fallen=fallen)
+
+
+# -- (d) HOOK: env + controller in the loop -----------------------------------------------------
+
+def b4lc_factory(env):
+    """The default policy of row (d): the hand-tuned B4LC, its state primer on the env."""
+    from torchrl.envs import TransformedEnv
+    from b4lc_torch.control import load_controller
+    policy = load_controller("hand_tuned")
+    return TransformedEnv(env, policy.make_primer()), policy
+
+
+def bench_policy(policy_factory, task: str, n: int, steps: int, seed: int, repeats: int) -> dict:
+    """(d) ``policy_factory(env) -> (env, policy)``; steps ``policy`` then the env, no resets.
+
+    Throughput still counts physics steps, so that (d) / (b) at the same N is the controller's cost.
+    """
+    base = make_env(task, num_envs=n, seed=seed)
+    n_substeps = base.n_substeps
+    env, policy = policy_factory(base)
+    env_steps = steps // (n * n_substeps)
+    box = {}
+
+    def run():
+        td = box["td"]
+        with torch.no_grad():
+            for _ in range(env_steps):
+                td = step_mdp(env.step(policy(td)))
+        box["td"] = td
+
+    timing = best_time(run, repeats, setup=lambda: box.update(td=env.reset()))
+    fallen = int(box["td"]["terminated"].sum())
+    env.close()
+    return row("(d) env + policy", n, len(base._chunks), env_steps, env_steps * n * n_substeps,
+               timing, fallen=fallen)
+
+
+# -- main ---------------------------------------------------------------------------------------
+
+def markdown(rows: list[dict]) -> str:
+    ceiling = max(r["physics_steps_per_s"] for r in rows if r["config"].startswith("(a)"))
+    lines = ["| config | N | threads | cores busy | env steps | physics steps | s | physics steps/s "
+             "| / (a) all cores |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        lines.append(f"| {r['config']} | {r['N']} | {r['threads']} | {r['cores_busy']:.2f} | "
+                     f"{r['env_steps']} | "
+                     f"{r['physics_steps']} | {r['seconds']:.3f} | {r['physics_steps_per_s']:,.0f} | "
+                     f"{r['physics_steps_per_s'] / ceiling:.2f} |")
+    return "\n".join(lines)
+
+
+def main():
+    args = parse_args()
+    torch.set_num_threads(1)  # torch does no heavy lifting here; keep its pool off the cores
+    print(f"# biped '{args.task}', {args.steps} physics steps per config, best of {args.repeats}; "
+          f"{os.cpu_count()} cores, {platform.processor() or platform.machine()}, "
+          f"mujoco {mujoco.__version__}, torch {torch.__version__}")
+    rows = [bench_rollout(args.task, args.steps, 1, args.seed, args.repeats)]
+    if args.threads > 1:
+        rows.append(bench_rollout(args.task, args.steps, args.threads, args.seed, args.repeats))
+    rows += [bench_env(args.task, n, args.steps, args.seed, args.repeats) for n in args.sizes]
+    rows.append(bench_dmcontrol(args.task, args.steps, args.seed, args.repeats))
+    notes = []
+    if not args.no_policy:
+        try:
+            import b4lc_torch.control  # noqa: F401
+        except Exception as e:  # not there yet (or broken): the row is skipped, not the run
+            notes.append(f"(d) skipped: b4lc_torch.control not importable ({e!r})")
+        else:
+            n = max(args.sizes)
+            try:
+                rows.append(bench_policy(b4lc_factory, args.task, n, args.steps, args.seed,
+                                         args.repeats))
+            except Exception as e:
+                notes.append(f"(d) skipped: the B4LC policy failed ({e!r})")
+
+    a_all = rows[1 if args.threads > 1 else 0]["physics_steps_per_s"]
+    b_big = next(r["physics_steps_per_s"] for r in rows
+                 if r["config"].startswith("(b)") and r["N"] == max(args.sizes))
+    c = next(r["physics_steps_per_s"] for r in rows if r["config"].startswith("(c)"))
+    n = max(args.sizes)
+    ratios = {f"b(N={n}) / a(all cores)": b_big / a_all, f"b(N={n}) / c": b_big / c}
+    print(markdown(rows))
+    for k, v in ratios.items():
+        print(f"{k}: {v:.2f}")
+    for note in notes:
+        print(note)
+    print("Fallen robots at the end of each row:", ", ".join(
+        f"{r['config']} N={r['N']}: {r['fallen']}" for r in rows))
+    if args.output:
+        with open(args.output, "w") as f:
+            json.dump({"args": vars(args), "rows": rows, "ratios": ratios, "notes": notes}, f,
+                      indent=2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,253 @@
+"""Tests of the batched TorchRL biped env (``b4lc_torch.envs.BipedEnv`` / ``make_env``)."""
+
+import numpy as np
+import pytest
+import torch
+from torchrl.envs.utils import check_env_specs, step_mdp
+
+import suites
+from b4lc_torch.envs import OBS_DIMS, BipedEnv, make_env
+from suites import biped
+
+
+def zero_action(env):
+    return torch.zeros(*env.batch_size, 21)
+
+
+def step(env, td, action=None):
+    """One env step; returns (the "next" tensordict, the tensordict for the following step)."""
+    td.set("action", zero_action(env) if action is None else action)
+    td = env.step(td)
+    return td["next"], step_mdp(td)
+
+
+def pitch_quat(pitch):
+    return np.array([np.cos(pitch / 2), 0.0, np.sin(pitch / 2), 0.0])
+
+
+@pytest.fixture
+def env3():
+    env = make_env("walk", num_envs=3, seed=0)
+    yield env
+    env.close()
+
+
+# -- specs --------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("task,num_envs", [("walk", 1), ("walk", 8), ("rough", 2)])
+def test_check_env_specs(task, num_envs):
+    env = make_env(task, num_envs=num_envs, seed=1)
+    assert isinstance(env, BipedEnv) and env.batch_size == torch.Size([num_envs])
+    check_env_specs(env)
+    td = env.reset()
+    for key, dim in OBS_DIMS.items():
+        assert td[key].shape == (num_envs, dim) and td[key].dtype == torch.float32
+    assert env.action_spec.shape == (num_envs, 21)
+    assert torch.all(env.action_spec.space.high[0, [2, 8]] == 300.0)  # hip_y
+    env.close()
+
+
+def test_bad_constructor_args():
+    for control_timestep in (0.0015, 0.0, -0.002, 0.0005):
+        with pytest.raises(ValueError, match="[Cc]ontrol.timestep"):
+            make_env("walk", 1, control_timestep=control_timestep)
+    with pytest.raises(ValueError, match="num_envs"):
+        make_env("walk", 0)
+    with pytest.raises(ValueError, match="time_limit"):
+        make_env("walk", 1, time_limit=0.0)
+    with pytest.raises(ValueError, match="max_height"):
+        make_env("rough", 1, max_height=-0.02)
+    with pytest.raises(ValueError, match="'jump'"):
+        make_env("jump", 1)
+
+
+def test_control_timestep_sets_substeps():
+    env = make_env("walk", 2, control_timestep=0.004)
+    assert env.n_substeps == 4
+    td = env.reset()
+    nxt, _ = step(env, td)
+    torch.testing.assert_close(nxt["time"], torch.full((2, 1), 0.004))
+    env.close()
+
+
+# -- physics handles, time, resets --------------------------------------------------------------
+
+def test_physics_handles(env3):
+    td = env3.reset()
+    assert len(env3.physics) == 3
+    assert all(isinstance(p, biped.Physics) for p in env3.physics)
+    assert len({id(p.data.ptr) for p in env3.physics}) == 3
+    env3.physics[1].data.qvel[0] = 2.0  # push robot 1 forward
+    for _ in range(3):
+        nxt, td = step(env3, td)
+    for i, physics in enumerate(env3.physics):
+        np.testing.assert_allclose(nxt["joint_pos"][i].numpy(), physics.data.qpos[7:], rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(nxt["pelvis_pos"][i].numpy(), physics.data.qpos[:3], rtol=1e-6, atol=1e-6)
+        assert nxt["time"][i, 0].item() == pytest.approx(physics.data.time)
+    assert nxt["pelvis_vel"][1, 0] > 1.0 > nxt["pelvis_vel"][0, 0].abs()
+    assert nxt["pelvis_vel"][2, 0].abs() < 1.0
+
+
+def test_time_counts_from_episode_start(env3):
+    td = env3.reset()
+    assert torch.all(td["time"] == 0)
+    for k in range(1, 6):
+        nxt, td = step(env3, td)
+        torch.testing.assert_close(nxt["time"], torch.full((3, 1), k * 0.002))
+    td.set("_reset", torch.tensor([[True], [False], [False]]))
+    td = env3.reset(td)
+    torch.testing.assert_close(td["time"][:, 0], torch.tensor([0.0, 0.01, 0.01]))
+    nxt, td = step(env3, td)
+    torch.testing.assert_close(nxt["time"][:, 0], torch.tensor([0.002, 0.012, 0.012]))
+
+
+def test_partial_reset(env3):
+    td = env3.reset()
+    for _ in range(10):
+        nxt, td = step(env3, td)
+    before_qpos = [p.data.qpos.copy() for p in env3.physics]
+    before_obs = nxt.exclude("reward", "done", "terminated", "truncated").clone()
+    td.set("_reset", torch.tensor([[True], [False], [True]]))
+    out = env3.reset(td)
+    # Robot 1 keeps its state and time, robots 0 and 2 start anew.
+    np.testing.assert_array_equal(env3.physics[1].data.qpos, before_qpos[1])
+    assert env3.physics[1].data.time == pytest.approx(0.02)
+    for key in OBS_DIMS:
+        assert torch.equal(out[key][1], before_obs[key][1]), key
+    for i in (0, 2):
+        assert env3.physics[i].data.time == 0.0
+        assert not np.array_equal(env3.physics[i].data.qpos, before_qpos[i])
+        assert out["time"][i, 0] == 0.0
+        assert out["step_count"][i, 0] == 0.0
+    assert not out["done"].any()
+    nxt, _ = step(env3, out)
+    assert torch.isfinite(nxt["joint_pos"]).all() and not nxt["done"].any()
+
+
+def test_time_limit_truncates():
+    env = make_env("walk", 2, time_limit=0.01)
+    td = env.reset()
+    flags = []
+    for _ in range(5):
+        nxt, td = step(env, td)
+        flags.append((nxt["truncated"].all().item(), nxt["terminated"].any().item()))
+    assert flags == [(False, False)] * 4 + [(True, False)]
+    assert nxt["done"].all()
+    env.close()
+
+
+# -- determinism --------------------------------------------------------------------------------
+
+def _run(seed, steps=100, num_envs=2):
+    env = make_env("rough", num_envs=num_envs, seed=seed)
+    high = env.action_spec.space.high
+    gen = torch.Generator().manual_seed(1234)
+    td = env.reset()
+    terrains = [t.heights.copy() for t in env.tasks]  # this episode's ground of each robot
+    first = td.select(*OBS_DIMS).clone()
+    trajectory = []
+    for _ in range(steps):
+        action = 0.05 * high * (2 * torch.rand(num_envs, 21, generator=gen) - 1)
+        nxt, td = step(env, td, action)
+        trajectory.append(nxt.clone())
+    env.close()
+    return terrains, first, torch.stack(trajectory)
+
+
+def test_same_seed_bit_identical():
+    terrain_a, first_a, traj_a = _run(seed=5)
+    terrain_b, first_b, traj_b = _run(seed=5)
+    assert (first_a == first_b).all()
+    for a, b in zip(terrain_a, terrain_b):
+        np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(terrain_a[0], terrain_a[1])  # robot i is seeded with seed + i
+    for key in (*OBS_DIMS, "reward", "done"):
+        assert torch.equal(traj_a[key], traj_b[key]), key
+    assert traj_a["joint_vel"].abs().max() > 0  # it actually moved
+    terrain_c, first_c, traj_c = _run(seed=6)
+    assert not torch.equal(first_a["joint_pos"], first_c["joint_pos"])
+    assert not np.array_equal(terrain_a[0], terrain_c[0])
+    assert not torch.equal(traj_a["joint_pos"], traj_c["joint_pos"])
+
+
+def test_matches_suite_env():
+    """The batched env steps each robot exactly like ``suites.load`` does (same seed, actions)."""
+    env = make_env("walk", num_envs=2, seed=4)
+    suite_env = suites.load("biped", "walk", task_kwargs={"random": 5})  # robot 1: seed + 1
+    td, ts = env.reset(), suite_env.reset()
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(30):
+        action = 10.0 * (2 * torch.rand(2, 21, generator=gen) - 1)
+        nxt, td = step(env, td, action)
+        ts = suite_env.step(action[1].double().numpy())
+    np.testing.assert_array_equal(env.physics[1].data.qpos, suite_env.physics.data.qpos)
+    for key in ("joint_pos", "joint_vel", "pelvis_pos", "pelvis_rpy", "time"):
+        np.testing.assert_allclose(nxt[key][1].numpy(), ts.observation[key], rtol=1e-5, atol=1e-6)
+    env.close()
+
+
+@pytest.mark.xfail(strict=True, reason="BipedEnv reads sensordata straight after mj_step, i.e. "
+                   "from the start of the last physics substep (1 ms stale), while the suite env "
+                   "(dm_control legacy_step) brings sensors up to date with qpos/qvel")
+def test_sensor_readings_match_suite_env():
+    env = make_env("walk", num_envs=1, seed=4)
+    suite_env = suites.load("biped", "walk", task_kwargs={"random": 4})
+    td, _ = env.reset(), suite_env.reset()
+    for _ in range(30):
+        nxt, td = step(env, td, torch.full((1, 21), 5.0))
+        ts = suite_env.step(np.full(21, 5.0))
+    for key in ("com", "com_vel", "foot_pos", "torso_rpy", "pelvis_angvel"):
+        np.testing.assert_allclose(nxt[key][0].numpy(), ts.observation[key], rtol=1e-4, atol=1e-5,
+                                   err_msg=key)
+    env.close()
+
+
+# -- falls and divergence -----------------------------------------------------------------------
+
+def test_tilted_robot_terminates(env3):
+    td = env3.reset()
+    env3.physics[2].data.qpos[3:7] = pitch_quat(1.2)
+    env3.physics[2].data.qpos[2] = 1.2
+    nxt, _ = step(env3, td)
+    assert nxt["terminated"][:, 0].tolist() == [False, False, True]
+    assert nxt["done"][:, 0].tolist() == [False, False, True]
+    assert not nxt["truncated"].any()
+
+
+def test_zero_torque_falls():
+    env = make_env("walk", num_envs=2, seed=0)
+    td = env.reset()
+    fell = torch.zeros(2, dtype=torch.bool)
+    for _ in range(1500):  # 3 s
+        nxt, td = step(env, td)
+        fell |= nxt["terminated"][:, 0]
+        if fell.all():
+            break
+    assert fell.all() and not nxt["truncated"].any()
+    assert nxt["time"].max() < 3.0
+    env.close()
+
+
+@pytest.mark.parametrize("value", [
+    1e10,  # finite but huge: MuJoCo warns mjWARN_BADQACC
+    pytest.param(np.nan, marks=pytest.mark.xfail(strict=True, reason=(
+        "BipedEnv only watches mjWARN_BADQACC; a bad qvel raises mjWARN_BADQVEL, MuJoCo resets "
+        "that MjData to qpos0 and the episode silently goes on"))),
+    pytest.param(1e11, marks=pytest.mark.xfail(strict=True, reason="as nan: mjWARN_BADQVEL")),
+])
+def test_diverging_physics_terminates_only_that_env(env3, value):
+    td = env3.reset()
+    nxt, td = step(env3, td)
+    env3.physics[1].data.qvel[:] = value
+    nxt, td = step(env3, td)  # no exception
+    assert nxt["terminated"][:, 0].tolist() == [False, True, False]
+    assert nxt["done"][:, 0].tolist() == [False, True, False]
+    assert nxt["reward"][1, 0] == 0.0
+    for key in OBS_DIMS:
+        assert torch.isfinite(nxt[key]).all(), key
+    assert env3.physics[1].diverged and not env3.physics[0].diverged
+    # A reset of that env clears the divergence.
+    td.set("_reset", torch.tensor([[False], [True], [False]]))
+    td = env3.reset(td)
+    nxt, _ = step(env3, td)
+    assert not nxt["terminated"].any()
