@@ -126,7 +126,8 @@ class B4LC(TensorDictModuleBase):
                                                vel_f[:, None])  # [B, 1]
 
         # -- locomotion modes, SPGs and walking phases --------------------------------------
-        next_phase = self.phases(phase, s["phase_time"], contact, thigh, swing_target)
+        next_phase = self.phases(phase, s["phase_time"], s["leg_clock"], contact, thigh, swing_target,
+                                 feet_f - com_f[:, None])
         mode, next_phase = self.modes(s["mode"][:, 0], s["mode_time"][:, 0], phase, next_phase)
         mode = mode[:, None]
         changed = next_phase != phase
@@ -159,10 +160,11 @@ class B4LC(TensorDictModuleBase):
         guide = R.pd(fp["kp_swing"], fp["kd_swing"], swing_target - thigh, thigh_rate)
         swing_hip_y = torch.where(ls, tau_ahs + guide, tau_lh)
         swing_hip_y = torch.where(swing, swing_hip_y, torch.zeros_like(thigh))
-        lat_target = (self.side * fp["lat_theta0"] + fp["lat_c_d"] * (com_l[:, None] - foot_l)
-                      + fp["lat_c_v"] * vel_l[:, None])
-        swing_hip_x = torch.where(swing, R.pd(fp["kp_lat"], fp["kd_lat"], lat_target - side_angle,
-                                              side_rate), torch.zeros_like(thigh))
+        # Lateral foot placement in task space: the swing foot goes to XcoM + side * lat_offset.
+        foot_target_l = xcom_l[:, None] + self.side * fp["lat_offset"] + fp["lat_c_v"] * vel_l[:, None]
+        foot_vel_l = heading(td.get("foot_vel").view(B, 2, 3))[1]
+        swing_hip_x = torch.where(swing, R.pd(fp["kp_lat"], fp["kd_lat"], foot_target_l - feet_l,
+                                              foot_vel_l), torch.zeros_like(thigh))
         swing_hip_z = torch.where(swing | pr, R.pd(fp["kp_yaw"], fp["kd_yaw"], -leg_q[..., HIP_Z],
                                                    leg_qd[..., HIP_Z]), torch.zeros_like(thigh))
         # Trunk posture through the supporting hips, cancelling the other hips' reaction torques.

@@ -32,7 +32,8 @@ class WalkingPhases(nn.Module):
     Events (all ``[B, 2]``, one column per leg):
       * ``contact``: heel + toe normal force above the contact threshold (kinetic);
       * ``thigh``: thigh angle from vertical in the sagittal plane, > 0 behind the hip (kinematic);
-      * ``swing_target``: the Lock Hip target angle of the swing leg.
+      * ``swing_target``: the Lock Hip target angle of the swing leg;
+      * ``foot_ahead``: how far each foot is ahead of the centre of mass (kinematic).
 
     Transitions:
       * weight acceptance -> stabilization: the other leg has left the ground (leg swing);
@@ -43,19 +44,22 @@ class WalkingPhases(nn.Module):
       * leg swing -> heel strike: after ``min_swing`` s once the thigh is within
         ``lock_margin`` of its target, or when the Active Hip Swing pattern has ended;
       * leg swing / heel strike -> weight acceptance: foot contact after ``min_swing`` s with the
-        thigh ahead of ``landing_angle`` (a scuffing toe behind the body does not end the swing).
+        foot at least ``landing_offset`` m ahead of the centre of mass (a scuffing toe behind the
+        body does not end the swing).
     """
 
     def __init__(self, propel_angle: float, max_propulsion: float, min_swing: float,
-                 lock_margin: float, landing_angle: float, swing_duration: float):
+                 lock_margin: float, landing_offset: float, swing_duration: float):
         super().__init__()
-        self.landing_angle = landing_angle
+        self.landing_offset = landing_offset
         self.propel_angle, self.max_propulsion = propel_angle, max_propulsion
         self.min_swing, self.lock_margin, self.swing_duration = min_swing, lock_margin, swing_duration
 
-    def forward(self, phase: torch.Tensor, phase_time: torch.Tensor, contact: torch.Tensor,
-                thigh: torch.Tensor, swing_target: torch.Tensor) -> torch.Tensor:
-        """The next phase of each leg ``[B, 2]`` (int64)."""
+    def forward(self, phase: torch.Tensor, phase_time: torch.Tensor, leg_clock: torch.Tensor,
+                contact: torch.Tensor,
+                thigh: torch.Tensor, swing_target: torch.Tensor, foot_ahead: torch.Tensor) -> torch.Tensor:
+        """The next phase of each leg ``[B, 2]`` (int64). ``phase_time`` is the time in the current
+        phase, ``leg_clock`` the time since the leg's last heel strike or lift-off."""
         other = phase.flip(-1)
         new = phase.clone()
         wa_to_st = (phase == WEIGHT_ACCEPTANCE) & (other == LEG_SWING)
@@ -63,10 +67,10 @@ class WalkingPhases(nn.Module):
                                                | ((thigh > self.propel_angle) & (other == HEEL_STRIKE)))
         pr_to_ls = (phase == PROPULSION) & (~contact | (phase_time > self.max_propulsion)) \
             & in_stance(other)
-        swung = phase_time > self.min_swing
+        swung = leg_clock > self.min_swing  # time since lift-off, across leg swing and heel strike
         ls_to_hs = (phase == LEG_SWING) & swung & ((thigh < swing_target + self.lock_margin)
                                                    | (phase_time > self.swing_duration))
-        landed = in_swing(phase) & swung & contact & (thigh < self.landing_angle)
+        landed = in_swing(phase) & swung & contact & (foot_ahead > self.landing_offset)
         new[wa_to_st] = STABILIZATION
         new[st_to_pr] = PROPULSION
         new[pr_to_ls] = LEG_SWING

@@ -14,7 +14,7 @@ phases:
   max_propulsion: 0.25       # s; propulsion ends by then if the other leg supports
   min_swing: 0.15            # s before a swing leg may strike the ground
   lock_margin: 0.05          # rad before the swing target at which heel strike (Lock Hip) begins
-  landing_angle: 0.0         # rad; ground contact counts as heel strike only with the thigh ahead of it
+  landing_offset: 0.0        # m; ground contact is a heel strike only with the foot this far ahead of the CoM
 
 motor_patterns:
   # [T_a1, T_a2, A_a, T_h1, T_h2, A_h]: Leg Propel (ankle) and Active Hip Swing (hip).
@@ -34,7 +34,7 @@ posture:                     # trunk pitch / roll / yaw through the supporting h
   kp_yaw: 300.0
   kd_yaw: 30.0
 
-foot_placement:              # swing leg: theta = theta0 + c_d d + c_v v (sagittal and lateral)
+foot_placement:              # swing leg: theta = theta0 + c_d d + c_v v (sagittal); XcoM-based (lateral)
   theta0: 0.2
   c_d: 0.0
   c_v: 0.2
@@ -42,11 +42,10 @@ foot_placement:              # swing leg: theta = theta0 + c_d d + c_v v (sagitt
   kd: 30.0
   kp_swing: 150.0            # soft guidance towards the target while Active Hip Swing drives
   kd_swing: 15.0
-  lat_theta0: -0.04
-  lat_c_d: 0.0
-  lat_c_v: 0.35
-  kp_lat: 300.0
-  kd_lat: 20.0
+  lat_offset: 0.05           # m; lateral placement: swing foot at XcoM + side * lat_offset
+  lat_c_v: 0.0               # extra lateral velocity gain (m per m/s) beyond the XcoM's 1/w0
+  kp_lat: 400.0              # N m per m of lateral foot error
+  kd_lat: 40.0
   kp_yaw: 100.0
   kd_yaw: 10.0
 
@@ -75,7 +74,7 @@ ankle:
   lateral_gain: 3000.0       # N m per m of XcoM beside its target (frontal)
   standing_offset: -0.05     # m, XcoM target relative to the sole centres (above the ankles)
   initiation_lean: 0.08      # m further forward during walking initiation
-  weight_shift: 0.8          # fraction of the way from mid-feet to the stance foot
+  weight_shift: 0.3          # fraction of the way from mid-feet to the stance foot
 
 cfv:
   kind: pi                   # pi | off | path to a learned CFV checkpoint
