@@ -13,7 +13,6 @@ system:
 
 $(BIN)/activate: pyproject.toml
 	$(PY) -m venv $(VENV)
-	$(BIN)/pip install -q --upgrade pip
 	# torch first and pinned: a CPU build of exactly this version is what the machines carry.
 	$(BIN)/pip install -q torch==2.13.0
 	$(BIN)/pip install -q -e '.[test]'

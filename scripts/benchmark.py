@@ -192,8 +192,7 @@ def bench_policy(policy_factory, task: str, n: int, steps: int, seed: int, repea
 
 # -- main ---------------------------------------------------------------------------------------
 
-def markdown(rows: list[dict]) -> str:
-    ceiling = max(r["physics_steps_per_s"] for r in rows if r["config"].startswith("(a)"))
+def markdown(rows: list[dict], ceiling: float) -> str:
     lines = ["| config | N | threads | cores busy | env steps | physics steps | s | physics steps/s "
              "| / (a) all cores |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
@@ -235,7 +234,7 @@ def main():
     c = next(r["physics_steps_per_s"] for r in rows if r["config"].startswith("(c)"))
     n = max(args.sizes)
     ratios = {f"b(N={n}) / a(all cores)": b_big / a_all, f"b(N={n}) / c": b_big / c}
-    print(markdown(rows))
+    print(markdown(rows, a_all))
     for k, v in ratios.items():
         print(f"{k}: {v:.2f}")
     for note in notes:

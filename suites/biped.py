@@ -31,10 +31,20 @@ STANDING_POSE = {"knee": 0.10, "ankle_y": -0.05, "hip_y": -0.05}
 SUITE = containers.TaggedTasks()
 
 
-def get_model_and_assets():
-    """The MJCF string and its (empty) asset dict, as dm_control suites return them."""
+def get_model_and_assets(rough: bool = False):
+    """The MJCF string and its (empty) asset dict, as dm_control suites return them.
+
+    ``rough`` swaps the flat floor for the heightfield patch. This is decided at compile time:
+    MuJoCo ignores collision filters changed on a compiled model.
+    """
     with open(_XML) as f:
-        return f.read(), {}
+        xml = f.read()
+    if rough:
+        xml = xml.replace('pos="14 0 -10" material="terrain"\n          contype="0" conaffinity="0"',
+                          'pos="14 0 0" material="terrain" contype="1" conaffinity="2"')
+        xml = xml.replace('material="grid" contype="1" conaffinity="2"',
+                          'material="grid" contype="0" conaffinity="0" rgba="0 0 0 0"')
+    return xml, {}
 
 
 class Physics(mujoco.Physics):
@@ -104,17 +114,9 @@ class Physics(mujoco.Physics):
             self.diverged = True
 
 
-def set_terrain(physics: Physics, heights: np.ndarray | None) -> None:
-    """Puts ``heights`` (metres, [nrow, ncol]) on the ground patch, or flat floor for ``None``."""
+def set_terrain(physics: Physics, heights: np.ndarray) -> None:
+    """Writes ``heights`` (metres, [nrow, ncol]) into the ground patch of a ``rough`` model."""
     model = physics.model
-    floor, patch = model.name2id("floor", "geom"), model.name2id("terrain", "geom")
-    rough = heights is not None
-    model.geom_contype[floor], model.geom_conaffinity[floor] = (0, 0) if rough else (1, 2)
-    model.geom_contype[patch], model.geom_conaffinity[patch] = (1, 2) if rough else (0, 0)
-    model.geom_pos[patch][2] = 0.0 if rough else -10.0
-    model.geom_rgba[floor][3] = 0.0 if rough else 1.0
-    if not rough:
-        return
     top = max(float(heights.max()), 1e-4)
     model.hfield_size[0][2] = top
     model.hfield_data[:] = (heights / top).ravel()
@@ -163,7 +165,8 @@ class Biped(base.Task):
 
     def initialize_episode(self, physics: Physics) -> None:
         self.heights = self.make_terrain(physics.model)
-        set_terrain(physics, self.heights)
+        if self.heights is not None:
+            set_terrain(physics, self.heights)
         physics.diverged = False
         with physics.reset_context():
             standing_pose(physics, self.random, self.init_noise)
@@ -229,7 +232,7 @@ def _sole_bottom(model, data, leg: str) -> float:
 
 
 def _environment(task: Biped, time_limit, environment_kwargs) -> control.Environment:
-    physics = Physics.from_xml_string(*get_model_and_assets())
+    physics = Physics.from_xml_string(*get_model_and_assets(rough=task.rough))
     kwargs = {"control_timestep": DEFAULT_CONTROL_TIMESTEP, **(environment_kwargs or {})}
     return control.Environment(physics, task, time_limit=time_limit, **kwargs)
 
@@ -237,7 +240,7 @@ def _environment(task: Biped, time_limit, environment_kwargs) -> control.Environ
 @SUITE.add("benchmarking")
 def walk(time_limit=DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None, **task_kwargs):
     """Walk on flat ground at V_ref = 1.2 m/s, starting from standing."""
-    if task_kwargs.get("max_height"):
+    if (task_kwargs.get("max_height") or 0) > 0:
         raise ValueError("biped 'walk' is flat ground: use the 'rough' task for max_height > 0")
     return _environment(Biped(random=random, **task_kwargs), time_limit, environment_kwargs)
 

@@ -186,9 +186,6 @@ def test_matches_suite_env():
     env.close()
 
 
-@pytest.mark.xfail(strict=True, reason="BipedEnv reads sensordata straight after mj_step, i.e. "
-                   "from the start of the last physics substep (1 ms stale), while the suite env "
-                   "(dm_control legacy_step) brings sensors up to date with qpos/qvel")
 def test_sensor_readings_match_suite_env():
     env = make_env("walk", num_envs=1, seed=4)
     suite_env = suites.load("biped", "walk", task_kwargs={"random": 4})
@@ -230,10 +227,8 @@ def test_zero_torque_falls():
 
 @pytest.mark.parametrize("value", [
     1e10,  # finite but huge: MuJoCo warns mjWARN_BADQACC
-    pytest.param(np.nan, marks=pytest.mark.xfail(strict=True, reason=(
-        "BipedEnv only watches mjWARN_BADQACC; a bad qvel raises mjWARN_BADQVEL, MuJoCo resets "
-        "that MjData to qpos0 and the episode silently goes on"))),
-    pytest.param(1e11, marks=pytest.mark.xfail(strict=True, reason="as nan: mjWARN_BADQVEL")),
+    np.nan,  # mjWARN_BADQVEL: MuJoCo resets that MjData to qpos0
+    1e11,
 ])
 def test_diverging_physics_terminates_only_that_env(env3, value):
     td = env3.reset()

@@ -169,7 +169,7 @@ class B4LC(TensorDictModuleBase):
                                                    leg_qd[..., HIP_Z]), torch.zeros_like(thigh))
         # Trunk posture through the supporting hips, cancelling the other hips' reaction torques.
         po = c["posture"]
-        trunk = R.trunk_posture(pitch[:, 0], roll[:, 0], yaw[:, 0], rate, po["pitch_ref"], po)   # [B, 3]
+        trunk = R.trunk_posture(pitch, roll, yaw, rate, po["pitch_ref"], po)   # [B, 3]
         free = torch.stack([swing_hip_x, swing_hip_z, swing_hip_y], -1)                   # [B, 2, 3]
         posture = weight[..., None] * (trunk[:, None, :] - (free * (1 - support)[..., None]).sum(1, keepdim=True))
         hips = posture + free                                                              # [B, 2, 3]
@@ -180,8 +180,9 @@ class B4LC(TensorDictModuleBase):
         swing_knee = torch.where(ls, kn["swing_angle"], kn["landing_angle"])
         stance_knee = torch.where(wa, kn["acceptance_angle"], kn["stance_angle"])
         knee_target = torch.where(swing, swing_knee, torch.where(pr, kn["propel_angle"], stance_knee))
-        kp_knee = torch.where(swing, kn["kp_swing"], torch.where(pr, kn["kp_propel"], kn["kp_stance"]))
-        kd_knee = torch.where(swing, kn["kd_swing"], kn["kd_stance"])
+        kp_knee = torch.where(ls, kn["kp_swing"], torch.where(hs, kn["kp_extend"], torch.where(
+            pr, kn["kp_propel"], kn["kp_stance"])))
+        kd_knee = torch.where(ls, kn["kd_swing"], torch.where(hs, kn["kd_extend"], kn["kd_stance"]))
         tau_knee = kp_knee * (knee_target - leg_q[..., KNEE]) - kd_knee * leg_qd[..., KNEE]
 
         # Ankle: swing foot held at a world pitch (toe up for heel strike), stance ankle compliant;

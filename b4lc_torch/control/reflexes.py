@@ -40,15 +40,16 @@ def foot_placement_target(theta0: float, c_d: float, c_v: float, offset: torch.T
 def trunk_posture(pitch: torch.Tensor, roll: torch.Tensor, yaw: torch.Tensor, rate: torch.Tensor,
                   pitch_ref: torch.Tensor | float, gains: dict) -> torch.Tensor:
     """Trunk pitch / roll / yaw reflex: the hip torques ``[B, 3]`` (hip_x, hip_z, hip_y) that the
-    supporting legs must apply to keep the pelvis upright (``rate`` = world roll/pitch/yaw rates).
+    supporting legs must apply to keep the pelvis upright. Angles are ``[B, 1]``, ``rate`` the
+    ``[B, 3]`` roll/pitch/yaw rates in the heading frame.
 
     A hip torque acts with the opposite sign on the pelvis, so the pelvis is driven by
     ``-(kp * error + kd * rate)``.
     """
-    return torch.stack([
-        gains["kp_roll"] * roll + gains["kd_roll"] * rate[:, 0],
-        gains["kp_yaw"] * yaw + gains["kd_yaw"] * rate[:, 2],
-        gains["kp_pitch"] * (pitch - pitch_ref) + gains["kd_pitch"] * rate[:, 1],
+    return torch.cat([
+        gains["kp_roll"] * roll + gains["kd_roll"] * rate[:, 0:1],
+        gains["kp_yaw"] * yaw + gains["kd_yaw"] * rate[:, 2:3],
+        gains["kp_pitch"] * (pitch - pitch_ref) + gains["kd_pitch"] * rate[:, 1:2],
     ], dim=-1)
 
 

@@ -26,7 +26,9 @@ OBS_DIMS = {
     "pelvis_angvel": 3, "torso_rpy": 3, "torso_angvel": 3, "com": 3, "com_vel": 3, "xcom": 3,
     "foot_pos": 6, "foot_vel": 6, "foot_force": 4, "time": 1, "step_count": 1,
 }
-_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+# MuJoCo resets a diverging MjData to qpos0 and raises one of these warnings instead of failing.
+_DIVERGENCE = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                                mujoco.mjtWarning.mjWARN_BADQACC)]
 
 
 class BipedEnv(EnvBase):
@@ -104,25 +106,31 @@ class BipedEnv(EnvBase):
     # -- simulation -------------------------------------------------------------------------
 
     def _advance(self, indices: range) -> None:
+        # dm_control's order of calls: mj_step1 of this state already ran, so finish it with
+        # mj_step2, and end with mj_step1 so that the sensors describe the new state.
         for i in indices:
-            d = self._datas[i]
+            m, d = self._models[i], self._datas[i]
             d.ctrl[:] = self._ctrl[i]
-            mujoco.mj_step(self._models[i], d, nstep=self.n_substeps)
+            mujoco.mj_step2(m, d)
+            if self.n_substeps > 1:
+                mujoco.mj_step(m, d, nstep=self.n_substeps - 1)
+            mujoco.mj_step1(m, d)
             self._read(i)
 
     def _read(self, i: int) -> None:
         d = self._datas[i]
         self._qpos[i], self._qvel[i], self._sensordata[i] = d.qpos, d.qvel, d.sensordata
         self._time[i] = d.time
-        self._warnings[i] = d.warning[_BADQACC].number
+        self._warnings[i] = sum(d.warning[w].number for w in _DIVERGENCE)
 
-    def _observation(self) -> tuple[dict[str, np.ndarray], TensorDict]:
-        obs = readings.observe(self._qpos, self._qvel, self._sensordata, self._layout)
+    def _observation(self, obs: dict[str, np.ndarray] | None = None) -> TensorDict:
+        if obs is None:
+            obs = readings.observe(self._qpos, self._qvel, self._sensordata, self._layout)
         obs["time"] = self._time[:, None]
         obs["step_count"] = self._steps.steps[:, None]
         packed = torch.from_numpy(np.concatenate([obs[k] for k in OBS_DIMS], axis=-1, dtype=np.float32))
         views = dict(zip(OBS_DIMS, packed.split(list(OBS_DIMS.values()), dim=-1)))
-        return obs, TensorDict(views, batch_size=self.batch_size, device=self.device)
+        return TensorDict(views, batch_size=self.batch_size, device=self.device)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         np.copyto(self._ctrl, tensordict.get("action").detach().cpu().numpy())
@@ -142,7 +150,7 @@ class BipedEnv(EnvBase):
         truncated &= ~terminated
         reward = np.where(diverged, 0.0, biped.walking_reward(obs["com_vel"][:, 0], obs["pelvis_rpy"],
                                                               self._v_ref))
-        _, out = self._observation()
+        out = self._observation(obs)
         out.update({"reward": torch.as_tensor(reward, dtype=torch.float32)[:, None],
                     "terminated": torch.as_tensor(terminated)[:, None],
                     "truncated": torch.as_tensor(truncated)[:, None],
@@ -157,7 +165,7 @@ class BipedEnv(EnvBase):
             self._read(i)
             self._warnings_at_reset[i] = self._warnings[i]
         self._steps.reset(mask)
-        _, out = self._observation()
+        out = self._observation()
         false = torch.zeros(*self.batch_size, 1, dtype=torch.bool)
         out.update({"terminated": false, "truncated": false.clone(), "done": false.clone()})
         return out

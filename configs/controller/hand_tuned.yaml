@@ -59,7 +59,9 @@ knee:
   swing_angle: 1.0           # flexion for foot clearance, then extension before landing
   kp_swing: 120.0
   kd_swing: 8.0
-  landing_angle: 0.05
+  landing_angle: 0.05        # heel strike: knee extension reflex before landing
+  kp_extend: 300.0
+  kd_extend: 20.0
 
 ankle:
   swing_foot_pitch: -0.10    # rad world foot pitch in swing (toe up for heel strike)

@@ -1,0 +1,152 @@
+"""Batched evaluation episodes of a B4LC controller and their Table I summary.
+
+``run_episodes`` runs ``episodes`` robots as one batched env (robot i seeded ``seed + i``) until
+every robot has ended its first episode (a fall, ``steps`` walking steps, or the time limit);
+``summarise`` turns the rollout into per-episode rows and their means with the metrics of
+:mod:`b4lc_torch.fitness`.
+"""
+from __future__ import annotations
+
+import functools
+import math
+from pathlib import Path
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.envs import TransformedEnv
+
+from b4lc_torch import fitness as F
+from b4lc_torch.control.controller import B4LC
+from b4lc_torch.control.presets import load_controller
+from b4lc_torch.envs import make_env
+
+__all__ = ["EPISODE_KEYS", "SUMMARY_KEYS", "actuator_limits", "run_episodes", "summarise",
+           "format_table"]
+
+EPISODE_KEYS = ("seed", "steps", "fell", "mean_speed", "velocity_deviation_pct",
+                "ankle_torque_per_cycle", "hip_torque_per_cycle", "xcom_deviation_per_cycle")
+SUMMARY_KEYS = ("success_rate", "mean_speed", "velocity_deviation_pct", "ankle_torque_per_cycle",
+                "hip_torque_per_cycle", "xcom_deviation_per_cycle")
+
+
+@functools.lru_cache(maxsize=1)
+def actuator_limits() -> tuple[torch.Tensor, torch.Tensor]:
+    """``(low, high)`` [21] torque limits of the biped's actuators (``actuator_ctrlrange``, what
+    the env's action spec and MuJoCo's clipping use)."""
+    import mujoco
+
+    from suites import biped
+
+    model = mujoco.MjModel.from_xml_string(*biped.get_model_and_assets())
+    r = torch.as_tensor(model.actuator_ctrlrange, dtype=torch.float32)
+    return r[:, 0].clone(), r[:, 1].clone()
+
+
+def run_episodes(controller: B4LC | str | Path = "hand_tuned", task: str = "walk", episodes: int = 10,
+                 seed: int = 0, steps: int | None = 30, time_limit: float = 40.0,
+                 max_height: float | None = None, cfv: str | None = None,
+                 max_steps: int | None = None, **env_kwargs) -> TensorDictBase:
+    """Roll out ``episodes`` robots (robot i seeded ``seed + i``) with ``controller`` (a
+    :class:`B4LC`, or a preset name / YAML path loaded with ``cfv``) and return the ``[B, T]``
+    rollout tensordict.
+
+    The env ends an episode at a fall, at ``steps`` walking steps (``step_limit``; ``None``: no
+    limit) or after ``time_limit`` s; the rollout stops once every robot has ended its first
+    episode (or after ``max_steps`` control steps, default ``ceil(time_limit / dt) + 1``). Rows
+    after a robot's first ``done`` (it auto-resets) are masked by :func:`fitness.episode_mask`.
+    ``max_height`` (rough only) is the terrain height; further ``env_kwargs`` go to ``make_env``.
+    """
+    if not isinstance(controller, B4LC):
+        controller = load_controller(controller, cfv=cfv)
+    if task not in ("walk", "rough"):
+        raise ValueError(f"task must be 'walk' or 'rough', got {task!r}")
+    dt = controller.dt
+    kwargs = dict(env_kwargs)
+    if task == "rough" and max_height is not None:
+        kwargs["max_height"] = max_height
+    if steps is not None:
+        kwargs["step_limit"] = int(steps)
+    base = make_env(task, num_envs=int(episodes), seed=int(seed), control_timestep=dt,
+                    time_limit=float(time_limit), **kwargs)
+    env = TransformedEnv(base, controller.make_primer())
+    max_steps = math.ceil(time_limit / dt - 1e-9) + 1 if max_steps is None else int(max_steps)
+    rows = []
+    try:
+        with torch.no_grad():
+            td = env.reset()
+            ended = torch.zeros(int(episodes), dtype=torch.bool)
+            for i in range(max_steps):
+                td = controller(td)
+                if i == max_steps - 1:
+                    rows.append(env.step(td))
+                    break
+                out, td = env.step_and_maybe_reset(td)
+                rows.append(out)
+                ended |= out.get(("next", "done")).reshape(-1)
+                if bool(ended.all()):
+                    break
+    finally:
+        env.close()
+    return torch.stack(rows, dim=1)
+
+
+def _value(x: torch.Tensor) -> float | None:
+    v = float(x)
+    return v if math.isfinite(v) else None
+
+
+def _nanmean(values: list[float | None]) -> float | None:
+    finite = [v for v in values if v is not None]
+    return sum(finite) / len(finite) if finite else None
+
+
+def summarise(td: TensorDictBase, seed: int = 0, steps: int = 30, v_ref: float = F.V_REF,
+              limits=None) -> dict:
+    """Per-episode metrics and their means over episodes (JSON-ready; ``None`` for NaN).
+
+    Per episode i: ``seed`` (``seed + i``), ``steps`` (s_w), ``fell``, ``mean_speed`` (forward
+    CoM speed over walking steps 5-30, :func:`fitness.mean_speed`), ``velocity_deviation_pct``
+    (first 10 s of cyclic walking) and the per-cycle ``ankle_torque_per_cycle``,
+    ``hip_torque_per_cycle`` (N m, torques clipped to ``limits``, default the actuator limits)
+    and ``xcom_deviation_per_cycle`` (m) of Table I. Summary: ``success_rate`` (fraction with
+    ``steps`` walking steps and no fall) and the NaN-skipping mean of each metric.
+    """
+    limits = actuator_limits() if limits is None else limits
+    s_w, fell = F.walking_steps(td), F.fell(td)
+    t1 = F.table1(td, v_ref=v_ref, limits=limits)
+    speed = F.mean_speed(td, first_step=5, last_step=steps)
+    success = (s_w >= steps) & ~fell
+    episodes = []
+    for i in range(td.batch_size[0]):
+        episodes.append({
+            "seed": int(seed) + i, "steps": int(s_w[i]), "fell": bool(fell[i]),
+            "mean_speed": _value(speed[i]),
+            **{k: _value(t1[k][i]) for k in ("velocity_deviation_pct", "ankle_torque_per_cycle",
+                                             "hip_torque_per_cycle", "xcom_deviation_per_cycle")},
+        })
+    summary = {"success_rate": float(success.float().mean())}
+    for k in SUMMARY_KEYS[1:]:
+        summary[k] = _nanmean([e[k] for e in episodes])
+    return {"episodes": episodes, "summary": summary}
+
+
+def format_table(result: dict) -> str:
+    """The per-episode table and the summary lines of a :func:`summarise` result."""
+    def f(v, fmt):
+        width = fmt.split(".")[0]
+        return format("-" if v is None else format(v, fmt.lstrip("0123456789")), f">{width or 0}")
+
+    head = (f"{'seed':>5} {'steps':>5} {'fell':>5} {'speed':>7} {'vdev%':>7} "
+            f"{'ankle/cyc':>10} {'hip/cyc':>10} {'dXcom/cyc':>10}")
+    lines = [head, "-" * len(head)]
+    for e in result["episodes"]:
+        lines.append(f"{e['seed']:>5} {e['steps']:>5} {str(e['fell']):>5} {f(e['mean_speed'], '7.3f')} "
+                     f"{f(e['velocity_deviation_pct'], '7.2f')} {f(e['ankle_torque_per_cycle'], '10.1f')} "
+                     f"{f(e['hip_torque_per_cycle'], '10.1f')} {f(e['xcom_deviation_per_cycle'], '10.3f')}")
+    s = result["summary"]
+    lines.append("-" * len(head))
+    lines.append(f"success rate {s['success_rate']:.2f} | mean speed {f(s['mean_speed'], '.3f')} m/s | "
+                 f"velocity deviation {f(s['velocity_deviation_pct'], '.2f')} % | ankle "
+                 f"{f(s['ankle_torque_per_cycle'], '.1f')} N m/cycle | hip {f(s['hip_torque_per_cycle'], '.1f')} "
+                 f"N m/cycle | dXcom {f(s['xcom_deviation_per_cycle'], '.3f')} m/cycle")
+    return "\n".join(lines)

@@ -1,0 +1,375 @@
+"""Metrics of B4LC rollouts, computed once for PSO fitness, EM-RL reward, evaluation and figures.
+
+Every function reads a rollout tensordict of batch ``[B, T]`` (B robots, T control steps) as
+``env.rollout(...)`` of :class:`~b4lc_torch.envs.BipedEnv` with the :class:`B4LC` policy writes
+it. Row ``t`` holds
+
+* at the root: the observation the controller saw at step t (``"com_vel"``, ``"step_count"``,
+  ``"time"``), its outputs (``"action"``, ``("b4lc", "delta_xcom")`` [B,T,1],
+  ``("b4lc", "lock_hip_torque")`` [B,T,2]) and its state before the step (``("b4lc", "phase")``);
+* under ``"next"``: the state after the step (``("next", "b4lc", "phase" | "mode")``,
+  ``("next", "step_count")``, ``("next", "time")``) and ``("next", "done" | "terminated")``.
+
+Conventions shared by all metrics:
+
+* **Valid steps** (:func:`episode_mask`): per robot, every step up to and including its first
+  ``done``; later rows (an auto-reset robot walking a new episode) are ignored everywhere.
+* **25 ms samples** (:func:`sample_mask`): the paper's time step ``i`` (Sec. III-C) and ``t``
+  (Sec. IV-C) is 25 ms. Row ``t`` is a sample when ``t % k == 0`` with
+  ``k = floor(0.025 / control_dt + 0.5)`` (round half up: 13 rows = 26 ms at the 2 ms control
+  step, the same period as the CFV reflex, which acts once its clock reaches 25 ms), and valid.
+* **Forward speed** ``V_i``: world-x CoM velocity ``com_vel[..., 0]`` at the root of row ``t``
+  (x is the walking direction, paper Sec. V).
+* **Heel strike** (:func:`heel_strikes`) of leg ``l`` at row ``t``: the walking phase of the leg
+  switches to ``WEIGHT_ACCEPTANCE`` during step ``t`` (``("next","b4lc","phase")[t, l] == 0`` and
+  ``("b4lc","phase")[t, l] != 0``). A **gait cycle** of leg ``l`` is the rows
+  ``[h_j, h_{j+1})`` between two consecutive heel strikes of that leg; only complete cycles (both
+  heel strikes valid) count. Per-cycle metrics pool the cycles of both legs.
+* **Joint torques** come from ``"action"`` (sagittal hips: columns 2 and 8, sagittal ankles:
+  columns 4 and 10, see ``suites.readings.JOINTS``), clipped to the actuator limits if given (what
+  MuJoCo applies).
+
+Metrics with no data (no complete cycle, no cyclic walking) are ``NaN``.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable, Sequence
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.utils import NestedKey
+
+from b4lc_torch.control.modes import CYCLIC_WALKING
+from b4lc_torch.control.phases import WEIGHT_ACCEPTANCE
+from b4lc_torch.objectives.emrl import CONTROL_DT as SAMPLE_PERIOD
+from b4lc_torch.objectives.emrl import episode_return, reward_from_xcom
+
+__all__ = [
+    "ANKLE_COLUMNS", "HIP_COLUMNS", "SAMPLE_PERIOD", "V_REF",
+    "episode_mask", "walking_steps", "fell", "control_dt", "sample_stride", "sample_mask",
+    "forward_speed", "delta_xcom", "cyclic_walking", "lock_hip_torque",
+    "fitness_terms", "fitness", "xcom_rewards", "xcom_return",
+    "joint_torques", "heel_strikes", "gait_cycles", "cycle_bounds", "per_cycle_sum",
+    "ankle_torque_per_cycle", "hip_torque_per_cycle", "xcom_deviation_per_cycle",
+    "velocity_deviation_pct", "mean_speed", "table1", "normalised_cycle",
+]
+
+#: Reference walking speed of the paper (Sec. VI-A), m/s.
+V_REF = 1.2
+#: ``"action"`` columns of the sagittal (y) hip and ankle joints, left then right leg.
+HIP_COLUMNS = (2, 8)
+ANKLE_COLUMNS = (4, 10)
+_FALLBACK_DT = 0.002  # suites.biped.DEFAULT_CONTROL_TIMESTEP, if a tensordict carries no "time"
+
+Limits = tuple[torch.Tensor, torch.Tensor]
+
+
+def _squeeze(x: torch.Tensor) -> torch.Tensor:
+    """``[B, T, 1] -> [B, T]``."""
+    return x.squeeze(-1) if x.ndim == 3 and x.shape[-1] == 1 else x
+
+
+# -- episode bookkeeping ----------------------------------------------------------------------
+
+def episode_mask(td: TensorDictBase) -> torch.Tensor:
+    """``[B, T]`` bool: rows up to and including each robot's first ``("next", "done")``."""
+    done = _squeeze(td.get(("next", "done"))).to(torch.int64)
+    return (done.cumsum(1) - done) == 0
+
+
+def _last_index(mask: torch.Tensor) -> torch.Tensor:
+    return (mask.sum(1) - 1).clamp_min(0)
+
+
+def walking_steps(td: TensorDictBase) -> torch.Tensor:
+    """``s_w`` ``[B]`` (float): ``("next", "step_count")`` (heel strikes counted by the env) at the
+    last valid row."""
+    steps = _squeeze(td.get(("next", "step_count"))).to(torch.float32)
+    last = _last_index(episode_mask(td))
+    return steps.gather(1, last[:, None]).squeeze(1)
+
+
+def fell(td: TensorDictBase) -> torch.Tensor:
+    """``[B]`` bool: the episode ended by ``terminated`` (a fall or diverging physics)."""
+    term = _squeeze(td.get(("next", "terminated"))).to(torch.bool)
+    return (term & episode_mask(td)).any(1)
+
+
+def control_dt(td: TensorDictBase) -> float:
+    """Control time step (s), ``("next", "time") - "time"`` of robot 0's first row (rounded to
+    1 µs); 2 ms if the tensordict has no time."""
+    if "time" not in td.keys() or ("next", "time") not in td.keys(True):
+        return _FALLBACK_DT
+    dt = float(td.get(("next", "time"))[0, 0].reshape(-1)[0] - td.get("time")[0, 0].reshape(-1)[0])
+    return round(dt, 6) if dt > 0 else _FALLBACK_DT
+
+
+def sample_stride(dt: float, period: float = SAMPLE_PERIOD) -> int:
+    """Rows per sample, ``k = floor(period / dt + 0.5)`` (round half up), at least 1."""
+    return max(1, int(math.floor(period / dt + 0.5)))
+
+
+def sample_mask(td: TensorDictBase, period: float = SAMPLE_PERIOD, dt: float | None = None) -> torch.Tensor:
+    """``[B, T]`` bool: valid rows ``t`` with ``t % k == 0`` (:func:`sample_stride`)."""
+    mask = episode_mask(td)
+    k = sample_stride(control_dt(td) if dt is None else dt, period)
+    grid = torch.arange(mask.shape[1], device=mask.device) % k == 0
+    return mask & grid
+
+
+# -- per-step signals -------------------------------------------------------------------------
+
+def forward_speed(td: TensorDictBase) -> torch.Tensor:
+    """``[B, T]`` forward (world x) CoM speed ``com_vel[..., 0]`` seen at row t."""
+    return td.get("com_vel")[..., 0]
+
+
+def delta_xcom(td: TensorDictBase) -> torch.Tensor:
+    """``[B, T]`` ΔXcom of the Xcom Correction reflex, ``("b4lc", "delta_xcom")``."""
+    return _squeeze(td.get(("b4lc", "delta_xcom")))
+
+
+def cyclic_walking(td: TensorDictBase) -> torch.Tensor:
+    """``[B, T]`` bool: ``("next", "b4lc", "mode") == CYCLIC_WALKING`` (the mode set at step t)."""
+    return _squeeze(td.get(("next", "b4lc", "mode"))) == CYCLIC_WALKING
+
+
+def lock_hip_torque(td: TensorDictBase) -> torch.Tensor:
+    """``[B, T]`` ``τ^h``: ``|Lock Hip torque|`` summed over both legs."""
+    return td.get(("b4lc", "lock_hip_torque")).abs().sum(-1)
+
+
+def _masked_sum(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    return torch.where(mask, x, torch.zeros((), dtype=x.dtype, device=x.device)).sum(1)
+
+
+def _masked_mean(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    n = mask.sum(1)
+    mean = _masked_sum(x, mask) / n.clamp_min(1)
+    return torch.where(n > 0, mean, torch.full_like(mean, float("nan")))
+
+
+# -- PSO fitness, Eqs. (5)-(9) ------------------------------------------------------------------
+
+def fitness_terms(td: TensorDictBase, v_ref: float = V_REF, dt: float | None = None) -> TensorDict:
+    """The fitness terms of Eqs. (6)-(9), ``[B]`` each, in a TensorDict with ``walking_steps``,
+    ``fell``, ``n_samples`` (valid 25 ms samples) and ``n_cyclic`` (those in cyclic walking).
+
+    * ``f1 = s_w`` (Eq. 6): :func:`walking_steps`.
+    * ``f2 = Σ_i |ΔXcom_i| / s_w`` (Eq. 7): sum over all valid 25 ms samples (standing and walking
+      initiation included); the denominator is ``max(s_w, 1)`` so a robot that never steps gets
+      its plain accumulated deviation instead of a division by zero.
+    * ``f3 = Σ_i (V_ref - V_i)^2 / i_t`` (Eq. 8): over the valid 25 ms samples *in cyclic walking
+      mode*, ``i_t`` their number. The robot starts by standing still and shifting its weight
+      (~1 s at ~0 m/s, by design and the same for every particle); counting those samples would add
+      a near-constant ``V_ref^2`` penalty diluted by the episode length, mixing f3 with f1, and
+      PSO only changes LP and AHS, which act in cyclic walking. No cyclic-walking sample:
+      ``f3 = V_ref^2`` (the deviation of a robot that does not walk).
+    * ``f4 = Σ_i τ^h_i / i_t`` (Eq. 9): mean over *all* valid control steps of the Lock Hip
+      braking torque ``|τ_LH,left| + |τ_LH,right|`` (N m). Lock Hip fires in short bursts at the
+      end of the swing, so every control step is used rather than the 25 ms grid.
+    """
+    mask = episode_mask(td)
+    samples = sample_mask(td, dt=dt)
+    s_w = walking_steps(td)
+    f2 = _masked_sum(delta_xcom(td).abs(), samples) / s_w.clamp_min(1.0)
+    cyc = samples & cyclic_walking(td)
+    err2 = (v_ref - forward_speed(td)) ** 2
+    n_cyc = cyc.sum(1)
+    f3 = torch.where(n_cyc > 0, _masked_sum(err2, cyc) / n_cyc.clamp_min(1),
+                     torch.full_like(s_w, float(v_ref) ** 2))
+    f4 = _masked_sum(lock_hip_torque(td), mask) / mask.sum(1).clamp_min(1)
+    return TensorDict({"f1": s_w.clone(), "f2": f2, "f3": f3.to(s_w.dtype), "f4": f4.to(s_w.dtype),
+                       "walking_steps": s_w, "fell": fell(td), "n_samples": samples.sum(1),
+                       "n_cyclic": n_cyc}, batch_size=s_w.shape)
+
+
+def fitness(td: TensorDictBase, k1: float = 1.0, k2: float = 1.0, k3: float = 1.0, k4: float = 1.0,
+            v_ref: float = V_REF, dt: float | None = None) -> TensorDict:
+    """Eq. (5), ``F = k1 f1 - k2 f2 - k3 f3 - k4 f4`` per robot (higher is better): the
+    :func:`fitness_terms` TensorDict ``[B]`` plus ``"fitness"``."""
+    out = fitness_terms(td, v_ref=v_ref, dt=dt)
+    out.set("fitness", k1 * out["f1"] - k2 * out["f2"] - k3 * out["f3"] - k4 * out["f4"])
+    return out
+
+
+# -- EM-RL reward, Eqs. (11), (14) ----------------------------------------------------------------
+
+def xcom_rewards(td: TensorDictBase, k: float, dt: float | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """Eq. (14) at the 25 ms samples: ``(r [B, S], valid [B, S])`` with ``r = exp(-k |ΔXcom|)``
+    (:func:`~b4lc_torch.objectives.emrl.reward_from_xcom`) at rows ``0, k_s, 2 k_s, ...``
+    (:func:`sample_stride`), ``valid`` marking samples inside the episode."""
+    stride = sample_stride(control_dt(td) if dt is None else dt)
+    r = reward_from_xcom(delta_xcom(td)[:, ::stride], k)
+    return r, episode_mask(td)[:, ::stride]
+
+
+def xcom_return(td: TensorDictBase, k: float, dt: float | None = None) -> torch.Tensor:
+    """Eq. (11), ``R(e) = Σ_t r(t)`` ``[B]`` over the valid 25 ms samples
+    (:func:`~b4lc_torch.objectives.emrl.episode_return` of :func:`xcom_rewards`)."""
+    r, valid = xcom_rewards(td, k, dt=dt)
+    return episode_return(r, valid, dim=1)
+
+
+# -- gait cycles and Table I -----------------------------------------------------------------------
+
+def _limits(limits) -> Limits | None:
+    if limits is None:
+        return None
+    if hasattr(limits, "space"):  # a TorchRL Bounded spec
+        return limits.space.low, limits.space.high
+    low, high = limits
+    return torch.as_tensor(low), torch.as_tensor(high)
+
+
+def joint_torques(td: TensorDictBase, columns: Sequence[int], limits=None) -> torch.Tensor:
+    """``[B, T, len(columns)]`` commanded torques ``action[..., columns]``, clipped to
+    ``limits`` (``(low, high)`` over all actuators, or a bounded action spec) when given."""
+    action = td.get("action")
+    lim = _limits(limits)
+    if lim is not None:
+        low, high = (v.to(action) for v in lim)
+        if low.ndim == 2:  # [B, n_actuators] of a batched spec -> broadcast over time
+            low, high = low[:, None], high[:, None]
+        action = torch.maximum(torch.minimum(action, high), low)
+    return action[..., list(columns)]
+
+
+def heel_strikes(td: TensorDictBase) -> torch.Tensor:
+    """``[B, T, 2]`` bool: leg l's phase becomes ``WEIGHT_ACCEPTANCE`` during (valid) step t. The
+    phase before the step is ``("b4lc", "phase")``; without it, the previous row's next phase."""
+    nxt = td.get(("next", "b4lc", "phase"))
+    if ("b4lc", "phase") in td.keys(True):
+        prev = td.get(("b4lc", "phase"))
+    else:
+        prev = torch.cat([torch.full_like(nxt[:, :1], WEIGHT_ACCEPTANCE), nxt[:, :-1]], 1)
+    return (nxt == WEIGHT_ACCEPTANCE) & (prev != WEIGHT_ACCEPTANCE) & episode_mask(td)[..., None]
+
+
+def gait_cycles(td: TensorDictBase) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """Per robot ``(left, right)``: the row indices of each leg's heel strikes (int64, sorted)."""
+    hs = heel_strikes(td)
+    return [tuple(torch.nonzero(hs[b, :, l]).flatten() for l in range(2)) for b in range(hs.shape[0])]
+
+
+def cycle_bounds(td: TensorDictBase, legs: Sequence[int] = (0, 1)) -> list[list[tuple[int, int, int]]]:
+    """Per robot the complete gait cycles ``(start, end, leg)`` (rows ``[start, end)``) of the
+    given legs, sorted by start."""
+    out = []
+    for strikes in gait_cycles(td):
+        cycles = [(int(s), int(e), l) for l in legs
+                  for s, e in zip(strikes[l][:-1].tolist(), strikes[l][1:].tolist())]
+        out.append(sorted(cycles))
+    return out
+
+
+def per_cycle_sum(td: TensorDictBase, signal: torch.Tensor, sampled: bool = True,
+                  dt: float | None = None) -> torch.Tensor:
+    """``[B]`` mean over the complete gait cycles (both legs pooled) of ``Σ signal`` over the rows
+    of the cycle (only the 25 ms sample rows if ``sampled``); ``NaN`` without a complete cycle."""
+    keep = sample_mask(td, dt=dt) if sampled else episode_mask(td)
+    x = torch.where(keep, signal, torch.zeros((), dtype=signal.dtype, device=signal.device))
+    csum = torch.cat([torch.zeros_like(x[:, :1]), x.cumsum(1)], 1)  # csum[:, t] = Σ_{u<t} x[:, u]
+    out = torch.full((x.shape[0],), float("nan"), dtype=x.dtype)
+    for b, cycles in enumerate(cycle_bounds(td)):
+        if cycles:
+            out[b] = torch.stack([csum[b, e] - csum[b, s] for s, e, _ in cycles]).mean()
+    return out
+
+
+def ankle_torque_per_cycle(td: TensorDictBase, limits=None, dt: float | None = None) -> torch.Tensor:
+    """Table I "accumulated ankle torque during one cycle" (N m) ``[B]``: per gait cycle,
+    ``Σ_samples (|τ_ankle_y,left| + |τ_ankle_y,right|)`` at the 25 ms samples, averaged over the
+    complete cycles."""
+    tau = joint_torques(td, ANKLE_COLUMNS, limits).abs().sum(-1)
+    return per_cycle_sum(td, tau, dt=dt)
+
+
+def hip_torque_per_cycle(td: TensorDictBase, limits=None, dt: float | None = None) -> torch.Tensor:
+    """Table I "accumulated hip torque during one cycle" (N m) ``[B]``: as
+    :func:`ankle_torque_per_cycle` for the sagittal hips (``hip_y``)."""
+    tau = joint_torques(td, HIP_COLUMNS, limits).abs().sum(-1)
+    return per_cycle_sum(td, tau, dt=dt)
+
+
+def xcom_deviation_per_cycle(td: TensorDictBase, dt: float | None = None) -> torch.Tensor:
+    """Table I "accumulated ΔXcom during one cycle" (m) ``[B]``: per gait cycle
+    ``Σ_samples |ΔXcom|`` at the 25 ms samples, averaged over the complete cycles."""
+    return per_cycle_sum(td, delta_xcom(td).abs(), dt=dt)
+
+
+def velocity_deviation_pct(td: TensorDictBase, v_ref: float = V_REF, window: float = 10.0,
+                           dt: float | None = None) -> torch.Tensor:
+    """Table I "velocity deviation during 10 seconds" (%) ``[B]``:
+    ``|mean(V) - V_ref| / V_ref * 100``, ``V`` the forward CoM speed at every valid control step
+    of the first ``window`` s of cyclic walking (rows from the first one in cyclic walking mode,
+    ``round(window / dt)`` of them, or as many as the episode has); ``NaN`` without cyclic walking."""
+    dt = control_dt(td) if dt is None else dt
+    cyc = cyclic_walking(td) & episode_mask(td)
+    T = cyc.shape[1]
+    first = torch.where(cyc.any(1), cyc.to(torch.int64).argmax(1), torch.full_like(cyc[:, 0], T, dtype=torch.int64))
+    t = torch.arange(T, device=cyc.device)
+    win = cyc & (t[None] >= first[:, None]) & (t[None] < first[:, None] + round(window / dt))
+    mean = _masked_mean(forward_speed(td), win)
+    return (mean - v_ref).abs() / v_ref * 100.0
+
+
+def mean_speed(td: TensorDictBase, first_step: int = 5, last_step: int = 30) -> torch.Tensor:
+    """``[B]`` mean forward CoM speed over the valid control steps with ``first_step <=
+    step_count < last_step`` (root ``"step_count"``: from the ``first_step``-th heel strike to the
+    ``last_step``-th or the episode end; steps 5-30: the walk after the 5 flat steps of Fig. 5);
+    ``NaN`` if the robot never made ``first_step`` steps."""
+    steps = _squeeze(td.get("step_count"))
+    keep = episode_mask(td) & (steps >= first_step) & (steps < last_step)
+    return _masked_mean(forward_speed(td), keep)
+
+
+def table1(td: TensorDictBase, v_ref: float = V_REF, limits=None, dt: float | None = None) -> TensorDict:
+    """The Table I metrics ``[B]``: ``ankle_torque_per_cycle``, ``hip_torque_per_cycle``,
+    ``velocity_deviation_pct``, ``xcom_deviation_per_cycle``."""
+    return TensorDict({
+        "ankle_torque_per_cycle": ankle_torque_per_cycle(td, limits, dt=dt),
+        "hip_torque_per_cycle": hip_torque_per_cycle(td, limits, dt=dt),
+        "velocity_deviation_pct": velocity_deviation_pct(td, v_ref, dt=dt),
+        "xcom_deviation_per_cycle": xcom_deviation_per_cycle(td, dt=dt),
+    }, batch_size=td.batch_size[:1])
+
+
+def normalised_cycle(td: TensorDictBase, key_fn: Callable[[TensorDictBase], torch.Tensor] | NestedKey,
+                     n_points: int = 100, legs: Sequence[int] = (0, 1)) -> dict:
+    """Resample a per-step signal onto the gait-cycle phase 0-100 % (Fig. 8).
+
+    ``key_fn(td)`` (or ``td.get(key_fn)`` for a key) is ``[B, T]`` or per leg ``[B, T, 2]``; a
+    cycle of leg l uses column l of a per-leg signal. Each complete cycle ``[h_j, h_{j+1}]`` of the
+    ``legs`` is sampled at ``n_points`` phases ``p = linspace(0, 1)`` by linear interpolation at
+    the fractional row ``h_j + p (h_{j+1} - h_j)`` (every control step, not the 25 ms grid).
+
+    Returns a dict: ``"phase"`` [n_points] in %, ``"cycles"`` (per robot ``[n_cycles, n_points]``),
+    ``"mean"`` / ``"min"`` / ``"max"`` [B, n_points] over each robot's cycles (NaN rows without a
+    cycle) and ``"pooled"``: ``{"mean", "min", "max"}`` [n_points] over all robots' cycles.
+    """
+    x = key_fn(td) if callable(key_fn) else td.get(key_fn)
+    x = _squeeze(x).to(torch.float32)
+    per_leg = x.ndim == 3
+    p = torch.linspace(0.0, 1.0, n_points)
+    B = x.shape[0]
+    cycles, stats = [], {s: torch.full((B, n_points), float("nan")) for s in ("mean", "min", "max")}
+    for b, bounds in enumerate(cycle_bounds(td, legs)):
+        rows = []
+        for s, e, l in bounds:
+            sig = x[b, :, l] if per_leg else x[b]
+            pos = s + p * (e - s)
+            lo = pos.floor().long().clamp(max=sig.shape[0] - 1)
+            hi = (lo + 1).clamp(max=sig.shape[0] - 1)
+            w = pos - lo.to(pos.dtype)
+            rows.append(sig[lo] * (1 - w) + sig[hi] * w)
+        c = torch.stack(rows) if rows else torch.empty(0, n_points)
+        cycles.append(c)
+        if rows:
+            stats["mean"][b], stats["min"][b], stats["max"][b] = c.mean(0), c.min(0).values, c.max(0).values
+    allc = torch.cat(cycles) if cycles else torch.empty(0, n_points)
+    nan = torch.full((n_points,), float("nan"))
+    pooled = ({"mean": allc.mean(0), "min": allc.min(0).values, "max": allc.max(0).values}
+              if allc.shape[0] else {"mean": nan, "min": nan.clone(), "max": nan.clone()})
+    return {"phase": p * 100.0, "cycles": cycles, **stats, "pooled": pooled}

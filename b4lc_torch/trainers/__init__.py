@@ -1,0 +1,36 @@
+"""Trainers of the paper's learning unit: PSO of the motor patterns (:mod:`.pso`, Fig. 6) and
+EM-RL of the CFV reflexes (:mod:`.emrl`, Fig. 7). Entry point: ``scripts/train.py`` (Hydra).
+
+:func:`make_trainer` / :func:`train` pick the trainer by ``cfg.trainer.name``.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+from b4lc_torch.trainers.base import ConfigError
+
+__all__ = ["ConfigError", "TRAINER_NAMES", "make_trainer", "train"]
+
+TRAINER_NAMES = ("pso", "emrl")
+
+
+def make_trainer(cfg: Any):
+    """The trainer named by ``cfg.trainer.name`` (settings checked, nothing simulated yet)."""
+    try:
+        name = cfg["trainer"]["name"]
+    except (KeyError, TypeError):
+        raise ConfigError("trainer.name: missing (expected one of ['pso', 'emrl'])") from None
+    if name == "pso":
+        from b4lc_torch.trainers.pso import PSOTrainer
+
+        return PSOTrainer(cfg)
+    if name == "emrl":
+        from b4lc_torch.trainers.emrl import EMRLTrainer
+
+        return EMRLTrainer(cfg)
+    raise ConfigError(f"trainer.name: must be one of {list(TRAINER_NAMES)}, got {name!r}")
+
+
+def train(cfg: Any) -> dict:
+    """Build the trainer of ``cfg`` and run it to the end; returns its summary dict."""
+    return make_trainer(cfg).train()

@@ -1,0 +1,360 @@
+"""EM-RL trainer for the learned CFV reflexes (paper Sections IV, V-B, Fig. 7).
+
+* **policy** -- a :class:`~b4lc_torch.modules.CFVNetwork` (Eq. (10), RBF features of the
+  per-leg state) plugged into the controller's ``cfv`` slot through
+  :class:`~b4lc_torch.checkpoints.CFVSlot`; the slot holds per-robot parameters ``[K, F]`` so the
+  K exploratory episodes ``theta_k`` of one update run side by side in one batched env (the
+  network's batched-theta forward). ``K = 1`` is the paper's protocol.
+* **problem** -- :class:`ReflexProblem`: episodes on task ``rough`` (flat start, then
+  structures up to ``max_height`` = 4 cm), a fresh terrain per episode drawn from the run seed
+  (the env of update ``u`` is seeded from ``(seed, u)``), ending on a fall or at ``steps``
+  walking steps (30), with ``time_limit`` as a safety net. Return
+  ``R = sum_t exp(-k |dXcom_t|)`` over the 25 ms samples (Eqs. (11), (14)):
+  :func:`b4lc_torch.fitness.xcom_return`.
+* **learner** -- :class:`~b4lc_torch.objectives.EMRLLoss`: ``explore(K)``, ``add_episodes``,
+  ``update()`` (Eq. (12) with the best-sigma importance sampler of Eq. (13)).
+* **logger** -- one CSV row per episode (``emrl_episodes.csv``: return, steps, exploration
+  scale, ...), one per evaluation of the current mean policy (``emrl_eval.csv``, every
+  ``eval_every`` updates, own seed stream, no effect on training), mirrored to a TorchRL logger;
+  tqdm bar.
+
+Every update ends with an atomic checkpoint (``checkpoint.pt``): the loss state (theta, episode
+memory, exploration RNG and scale) plus the CFV layout -- ``load_cfv_checkpoint(path)`` rebuilds
+the learned reflex from it. ``resume=true`` reproduces an uninterrupted run exactly. At the end
+Fig. 7 is drawn (``fig7_emrl.png``).
+"""
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+from tensordict import TensorDict
+from torchrl.envs import TransformedEnv
+
+from b4lc_torch.checkpoints import CFVSlot, cfv_layout, load_cfv_checkpoint, load_checkpoint, save_checkpoint
+from b4lc_torch.control.controller import B4LC
+from b4lc_torch.control.presets import PRESET_DIR, load_config
+from b4lc_torch.envs.batched import make_env
+from b4lc_torch.modules.cfv import CFVNetwork, RBFBasis
+from b4lc_torch.objectives.emrl import EMRLLoss
+from b4lc_torch.trainers.base import (
+    CHECKPOINT_NAME,
+    ConfigError,
+    RunLogger,
+    check_float,
+    check_floats,
+    check_int,
+    check_keys,
+    check_resume_config,
+    episode_seed,
+    make_progress,
+    prepare_run_dir,
+    resolve_preset,
+    split_config,
+)
+
+log = logging.getLogger("b4lc_torch.train")
+
+__all__ = ["EMRL_KEYS", "EMRLSettings", "ReflexProblem", "EMRLTrainer", "CFVSlot",
+           "load_cfv_checkpoint", "resolve_base_controller", "run_emrl"]
+
+EMRL_KEYS = ("name", "episodes", "K", "num_best", "explore_scale", "decay", "min_scale",
+             "max_episodes", "reward_gain", "rbf", "output_scale", "max_torque", "init_std",
+             "max_height", "steps", "time_limit", "base_controller", "eval_every", "eval_episodes",
+             "plot_group", "num_threads")
+EMRL_MUTABLE = ("episodes", "eval_every", "eval_episodes", "plot_group", "num_threads")
+RBF_KEYS = ("centers_per_dim", "low", "high", "width_factor")
+EPISODE_COLUMNS = ("update", "episode", "k", "return", "walking_steps", "fell", "episode_steps",
+                   "episode_seconds", "explore_scale", "theta_norm", "update_delta_inf",
+                   "return_selected_mean", "memory_best_return", "seconds")
+EVAL_COLUMNS = ("update", "episodes", "return", "return_min", "return_max", "walking_steps", "fell",
+                "theta_norm")
+#: Seed streams of :func:`episode_seed`: training episodes and mean-policy evaluations.
+TRAIN_STREAM, EVAL_STREAM = 1, 2
+
+
+def resolve_base_controller(name: str) -> str | Path:
+    """``optimized`` falls back to ``hand_tuned`` (with a log line) when
+    ``configs/controller/optimized.yaml`` does not exist yet (no PSO result exported)."""
+    if name == "optimized" and not (PRESET_DIR / "optimized.yaml").is_file():
+        log.info("base controller: %s not found (export a PSO result with "
+                 "trainer.export_preset=configs/controller/optimized.yaml); falling back to hand_tuned",
+                 PRESET_DIR / "optimized.yaml")
+        name = "hand_tuned"
+    return resolve_preset(name)
+
+
+@dataclass(frozen=True)
+class EMRLSettings:
+    """Validated EM-RL trainer settings (``configs/trainer/emrl.yaml``)."""
+
+    episodes: int
+    K: int
+    num_best: int
+    explore_scale: float
+    decay: float
+    min_scale: float
+    max_episodes: int | None
+    reward_gain: float
+    centers_per_dim: tuple[int, ...]
+    low: tuple[float, ...]
+    high: tuple[float, ...]
+    width_factor: float
+    output_scale: float
+    max_torque: float | None
+    init_std: float
+    max_height: float
+    steps: int
+    time_limit: float
+    base_controller: str | Path
+    eval_every: int
+    eval_episodes: int
+    plot_group: int | None
+    num_threads: int | None
+
+    @property
+    def updates(self) -> int:
+        return self.episodes // self.K
+
+    @classmethod
+    def from_config(cls, t: Mapping[str, Any]) -> EMRLSettings:
+        check_keys(t, EMRL_KEYS)
+        optional = ("max_episodes", "plot_group", "num_threads", "max_torque")
+        missing = [k for k in EMRL_KEYS if k not in t and k not in optional]
+        if missing:
+            raise ConfigError(f"trainer.{missing[0]}: missing setting")
+        K = check_int(t, "K", ge=1)
+        episodes = check_int(t, "episodes", ge=1)
+        if episodes % K:
+            raise ConfigError(f"trainer.episodes: must be a multiple of trainer.K={K}, got {episodes}")
+        num_best = check_int(t, "num_best", ge=1)
+        max_episodes = None
+        if t.get("max_episodes") is not None:
+            max_episodes = check_int(t, "max_episodes", ge=num_best)
+        centers, low, high, width = _check_rbf(t.get("rbf"))
+        base = t.get("base_controller")
+        if not isinstance(base, str) or not base:
+            raise ConfigError(f"trainer.base_controller: must be a preset name or .yaml path, got {base!r}")
+        opt_int = {k: (None if t.get(k) is None else check_int(t, k, ge=1)) for k in ("plot_group", "num_threads")}
+        return cls(
+            episodes=episodes, K=K, num_best=num_best,
+            explore_scale=check_float(t, "explore_scale", gt=0.0),
+            decay=check_float(t, "decay", gt=0.0, le=1.0), min_scale=check_float(t, "min_scale", gt=0.0),
+            max_episodes=max_episodes, reward_gain=check_float(t, "reward_gain", gt=0.0),
+            centers_per_dim=centers, low=low, high=high, width_factor=width,
+            output_scale=check_float(t, "output_scale", gt=0.0),
+            max_torque=check_float(t, "max_torque", gt=0.0, none_ok=True),
+            init_std=check_float(t, "init_std", ge=0.0), max_height=check_float(t, "max_height", ge=0.0),
+            steps=check_int(t, "steps", ge=1), time_limit=check_float(t, "time_limit", gt=0.0),
+            base_controller=resolve_base_controller(base), eval_every=check_int(t, "eval_every", ge=0),
+            eval_episodes=check_int(t, "eval_episodes", ge=1), **opt_int)
+
+
+def _check_rbf(rbf: Any) -> tuple[tuple[int, ...], tuple[float, ...], tuple[float, ...], float]:
+    if not isinstance(rbf, Mapping):
+        raise ConfigError(f"trainer.rbf: must be a mapping with {list(RBF_KEYS)}, got {rbf!r}")
+    check_keys(rbf, RBF_KEYS, prefix="trainer.rbf")
+    c = rbf.get("centers_per_dim")
+    if (not isinstance(c, Sequence) or len(c) != 3
+            or any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in c)):
+        raise ConfigError(f"trainer.rbf.centers_per_dim: must be 3 integers >= 1 (x1, x2, x3), got {c!r}")
+    low = check_floats(rbf, "low", 3, prefix="trainer.rbf")
+    high = check_floats(rbf, "high", 3, prefix="trainer.rbf")
+    for d, (lo, hi) in enumerate(zip(low, high)):
+        if not lo < hi:
+            raise ConfigError(f"trainer.rbf.low: low[{d}]={lo} must be < high[{d}]={hi}")
+    width = check_float(rbf, "width_factor", prefix="trainer.rbf", gt=0.0)
+    return tuple(int(n) for n in c), tuple(low), tuple(high), width
+
+
+# ---------------------------------------------------------------------------- problem
+class ReflexProblem:
+    """Rough-terrain episodes of the controller with a learned CFV slot (Section V-B).
+
+    ``run(theta, seed)`` runs ``len(theta)`` robots, robot ``b`` with CFV parameters
+    ``theta[b]`` (``theta=None``: ``n`` robots with the network's mean ``theta``).
+    """
+
+    def __init__(self, controller_config: dict, slot: CFVSlot, *, steps: int, time_limit: float,
+                 max_height: float, reward_gain: float, num_threads: int | None = None):
+        from b4lc_torch.fitness import episode_mask, fell, walking_steps, xcom_return
+
+        self._metrics = (episode_mask, fell, walking_steps, xcom_return)
+        self.slot = slot
+        self.policy = B4LC(controller_config, cfv=slot)
+        self.dt = float(controller_config["control_timestep"])
+        self.steps, self.time_limit, self.max_height = steps, time_limit, max_height
+        self.reward_gain, self.num_threads = reward_gain, num_threads
+        self.max_steps = int(math.ceil(time_limit / self.dt - 1e-9)) + 1
+
+    def run(self, theta: torch.Tensor | None, seed: int, n: int | None = None) -> TensorDict:
+        """TensorDict ``[n]``: ``return`` (Eq. (11)/(14)), ``walking_steps``, ``fell``,
+        ``episode_steps`` (valid control steps), ``episode_seconds``."""
+        episode_mask, fell, walking_steps, xcom_return = self._metrics
+        n = theta.shape[0] if theta is not None else int(n or 1)
+        env = TransformedEnv(
+            make_env("rough", num_envs=n, seed=seed, control_timestep=self.dt, time_limit=self.time_limit,
+                     step_limit=self.steps, max_height=self.max_height, num_threads=self.num_threads),
+            self.policy.make_primer())
+        self.slot.set_episode_theta(theta)
+        try:
+            td0 = env.reset()
+            with torch.no_grad():
+                rollout = env.rollout(self.max_steps, self.policy, tensordict=td0, auto_reset=False,
+                                      break_when_all_done=True)
+        finally:
+            self.slot.set_episode_theta(None)
+            env.close()
+        ret = xcom_return(rollout, self.reward_gain).to(torch.float64)
+        bad = ~torch.isfinite(ret)
+        if bad.any():  # diverged physics: NaN dXcom. EM-RL needs finite, positive returns.
+            log.warning("non-finite episode return(s) for robots %s: set to 1e-9", bad.nonzero().flatten().tolist())
+            ret = torch.where(bad, torch.full_like(ret, 1e-9), ret)
+        steps = episode_mask(rollout).sum(1)
+        return TensorDict({"return": ret, "walking_steps": walking_steps(rollout), "fell": fell(rollout),
+                           "episode_steps": steps, "episode_seconds": steps.to(torch.float64) * self.dt},
+                          batch_size=[n])
+
+
+# ---------------------------------------------------------------------------- trainer
+class EMRLTrainer:
+    """EM-RL of the CFV reflexes: ReflexProblem + EMRLLoss + RunLogger (see module docs).
+
+    ``cfg``: the full training config (``configs/train.yaml`` with ``trainer=emrl``). All
+    settings are checked here, before any simulation runs.
+    """
+
+    kind = "emrl"
+
+    def __init__(self, cfg: Any):
+        self.run, trainer = split_config(cfg, EMRL_KEYS, "emrl")
+        self.settings = s = EMRLSettings.from_config(trainer)
+        self.trainer_cfg = trainer
+        self.seed = int(self.run["seed"])
+        self.run_dir, resume_from = prepare_run_dir(self.run)
+        ck = None
+        if resume_from is not None:
+            ck = load_checkpoint(resume_from, kind="emrl")
+            check_resume_config(ck["config"]["trainer"], trainer, EMRL_MUTABLE)
+            if ck["config"]["seed"] != self.seed:
+                raise ConfigError(f"seed: resumed run was started with {ck['config']['seed']}, got {self.seed}")
+        if ck is not None:
+            self.base_config = ck["controller_config"]
+            log.info("resuming with the checkpointed controller preset (%s)", ck["base_controller"])
+        else:
+            self.base_config = load_config(s.base_controller)
+        self.base_controller = str(ck["base_controller"] if ck is not None else s.base_controller)
+        self.net = CFVNetwork(RBFBasis(s.centers_per_dim, s.low, s.high, s.width_factor),
+                              output_scale=s.output_scale, max_torque=s.max_torque, init_std=s.init_std,
+                              seed=self.seed)
+        self.slot = CFVSlot(self.net)
+        self.loss = EMRLLoss(self.net, num_best=s.num_best, explore_scale=s.explore_scale,
+                             explore_decay=s.decay, min_scale=s.min_scale, max_episodes=s.max_episodes,
+                             seed=self.seed)
+        self.problem = ReflexProblem(self.base_config, self.slot, steps=s.steps, time_limit=s.time_limit,
+                                     max_height=s.max_height, reward_gain=s.reward_gain,
+                                     num_threads=s.num_threads)
+        history = None
+        if ck is not None:
+            self.loss.load_state_dict(ck["loss"])
+            history = ck["history"]
+            log.info("resuming EM-RL from %s after %d updates", resume_from, self.loss.update_count)
+        self.logger = RunLogger(self.run_dir, {"emrl_episodes": EPISODE_COLUMNS, "emrl_eval": EVAL_COLUMNS},
+                                logger_type=self.run["logger"], exp_name="emrl", history=history)
+
+    @property
+    def updates_done(self) -> int:
+        return self.loss.update_count
+
+    @property
+    def checkpoint_path(self) -> Path:
+        return self.run_dir / CHECKPOINT_NAME
+
+    def config_dict(self) -> dict:
+        return {**self.run, "trainer": self.trainer_cfg}
+
+    def step(self) -> dict[str, Any]:
+        """One update: explore K theta_k, run the K episodes, store them, update theta (Eq. 12),
+        log, maybe evaluate the mean policy, checkpoint. Returns a summary."""
+        s, u = self.settings, self.updates_done
+        t0 = time.perf_counter()
+        scale = float(self.loss.explore_scale)
+        theta_k = self.loss.explore(s.K)
+        res = self.problem.run(theta_k, episode_seed(self.seed, u, s.K, TRAIN_STREAM))
+        self.loss.add_episodes(theta_k, res["return"])
+        diag = self.loss.update()
+        seconds = time.perf_counter() - t0
+        best_mem = float(self.loss.memory["episode_return"].max())
+        for k in range(s.K):
+            self.logger.log("emrl_episodes", {
+                "update": u, "episode": u * s.K + k, "k": k, "return": float(res["return"][k]),
+                "walking_steps": float(res["walking_steps"][k]), "fell": bool(res["fell"][k]),
+                "episode_steps": int(res["episode_steps"][k]),
+                "episode_seconds": float(res["episode_seconds"][k]), "explore_scale": scale,
+                "theta_norm": float(theta_k[k].norm()), "update_delta_inf": float(diag["delta_inf"]),
+                "return_selected_mean": float(diag["return_selected_mean"]),
+                "memory_best_return": best_mem, "seconds": seconds}, step=u * s.K + k)
+        out = {"update": u, "return_mean": float(res["return"].mean()), "best_return": best_mem,
+               "explore_scale": scale}
+        if s.eval_every and (u + 1) % s.eval_every == 0:
+            out["eval_return"] = self.evaluate(u)
+        self.save_checkpoint()
+        return out
+
+    def evaluate(self, u: int) -> float:
+        """Return of the current mean policy on ``eval_episodes`` robots (own seed stream)."""
+        s = self.settings
+        res = self.problem.run(None, episode_seed(self.seed, u, s.eval_episodes, EVAL_STREAM), n=s.eval_episodes)
+        r = res["return"]
+        self.logger.log("emrl_eval", {
+            "update": u, "episodes": (u + 1) * s.K, "return": float(r.mean()), "return_min": float(r.min()),
+            "return_max": float(r.max()), "walking_steps": float(res["walking_steps"].float().mean()),
+            "fell": int(res["fell"].sum()), "theta_norm": float(self.net.theta.detach().norm())}, step=u)
+        return float(r.mean())
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"config": self.config_dict(), "iteration": self.updates_done,
+                "loss": dict(self.loss.state_dict()), "cfv": cfv_layout(self.net),
+                "history": self.logger.state_dict(), "controller_config": self.base_config,
+                "base_controller": self.base_controller}
+
+    def save_checkpoint(self) -> Path:
+        return save_checkpoint(self.checkpoint_path, self.kind, self.state_dict())
+
+    def train(self) -> dict[str, Any]:
+        """Run the remaining updates, then draw Fig. 7. Returns a summary."""
+        s = self.settings
+        bar = make_progress(s.updates, min(self.updates_done, s.updates), "emrl", self.run["progress"])
+        try:
+            while self.updates_done < s.updates:
+                out = self.step()
+                bar.update(1)
+                bar.set_postfix(R=f"{out['return_mean']:.4g}", best=f"{out['best_return']:.4g}",
+                                scale=f"{out['explore_scale']:.3g}")
+        finally:
+            bar.close()
+            self.logger.close()
+        return self.finish()
+
+    def finish(self) -> dict[str, Any]:
+        from b4lc_torch.plots import plot_emrl
+
+        fig = plot_emrl(self.logger.path("emrl_episodes"), self.run_dir / "fig7_emrl.png",
+                        self.logger.path("emrl_eval"), self.settings.plot_group)
+        mem = self.loss.memory
+        best = float(mem["episode_return"].max()) if mem.batch_size[0] else float("nan")
+        log.info("EM-RL done: %d updates, best episode return %.4g; learned CFV in %s "
+                 "(load_cfv_checkpoint), %s", self.updates_done, best, self.checkpoint_path, fig)
+        return {"theta": self.net.theta.detach().clone(), "best_return": best, "figure": fig,
+                "checkpoint": self.checkpoint_path, "csv": self.logger.path("emrl_episodes")}
+
+
+def run_emrl(cfg: Any) -> dict[str, Any]:
+    """Build an :class:`EMRLTrainer` from ``cfg`` and train it."""
+    return EMRLTrainer(cfg).train()

@@ -1,0 +1,403 @@
+"""PSO trainer for the six motor-pattern parameters (paper Sections III-B/C, V-A, Fig. 6).
+
+Three parts, kept apart as in EvoTorch:
+
+* **problem** -- :class:`MotorPatternProblem`: evaluates a population ``[N, 6]`` of
+  ``[T_a1, T_a2, A_a, T_h1, T_h2, A_h]`` on N robots of one batched env (particles = env batch),
+  flat ground (task ``walk``), CFV off; an episode ends at ``steps`` walking steps (success) or
+  on a fall (Section V-A), or at ``time_limit`` s as a safety net. The particle positions reach
+  the controller as the per-robot input ``("b4lc", "motor_params")`` ``[N, 6]``, set once on the
+  reset tensordict: ``step_mdp`` carries it from step to step (it is neither an env output nor
+  a ``"next"`` entry, so it stays at the root). Fitness: :func:`b4lc_torch.fitness.fitness`
+  (Eqs. (5)-(9)).
+* **searcher** -- :class:`~b4lc_torch.optim.ParticleSwarm` (ask / tell), inertia
+  :class:`~b4lc_torch.optim.SwitchInertia` (global search, then local search from
+  ``switch_iteration`` on, Section V-A).
+* **logger** -- :class:`~b4lc_torch.trainers.base.RunLogger`: one row per iteration (best so
+  far, mean / min / max of the iteration, ...) to ``pso.csv`` and a TorchRL logger, plus a tqdm
+  bar showing the best fitness.
+
+Every iteration ends with an atomic checkpoint (``checkpoint.pt``, plain ``torch.load``-able);
+iteration ``t`` evaluates on an env seeded from ``(seed, t)`` alone, so ``resume=true`` ends with
+exactly the swarm of an uninterrupted run. At the end the best parameters are written as a
+controller preset (``optimized.yaml``: the base preset with ``motor_patterns.params`` replaced)
+and Fig. 6 is drawn (``fig6_pso.png``).
+"""
+from __future__ import annotations
+
+import logging
+import math
+import re
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+import yaml
+from tensordict import TensorDict
+from torchrl.envs import TransformedEnv
+
+from b4lc_torch.checkpoints import load_checkpoint, save_checkpoint
+from b4lc_torch.control.controller import B4LC
+from b4lc_torch.control.motor_patterns import PARAM_NAMES
+from b4lc_torch.control.presets import PRESET_DIR, load_config
+from b4lc_torch.envs.batched import make_env
+from b4lc_torch.optim.pso import PAPER_BOUNDS, ParticleSwarm, SwitchInertia
+from b4lc_torch.trainers.base import (
+    CHECKPOINT_NAME,
+    episode_seed,
+    resolve_preset,
+    ConfigError,
+    RunLogger,
+    check_choice,
+    check_float,
+    check_int,
+    check_keys,
+    check_resume_config,
+    make_progress,
+    prepare_run_dir,
+    split_config,
+)
+
+log = logging.getLogger("b4lc_torch.train")
+
+__all__ = ["PSO_KEYS", "PSOSettings", "MotorPatternProblem", "PSOTrainer", "episode_seed",
+           "resolve_preset", "write_preset", "run_pso"]
+
+PSO_KEYS = ("name", "n_particles", "iterations", "switch_iteration", "w_global", "w_local", "c1",
+            "c2", "vmax_fraction", "bound_handling", "k1", "k2", "k3", "k4", "v_ref", "bounds",
+            "steps", "time_limit", "base_controller", "export_preset", "num_threads")
+#: Settings a resumed run may change (the rest must match the checkpoint).
+PSO_MUTABLE = ("iterations", "export_preset", "num_threads")
+PSO_COLUMNS = (["iteration", "best_so_far", "mean", "min", "max", "std", "iteration_best",
+                "n_finite", "inertia", "mean_walking_steps", "max_walking_steps", "fell",
+                "mean_f1", "mean_f2", "mean_f3", "mean_f4", "control_steps", "seconds"]
+               + [f"best_{n}" for n in PARAM_NAMES])
+
+
+# --------------------------------------------------------------------------- settings
+@dataclass(frozen=True)
+class PSOSettings:
+    """Validated PSO trainer settings (``configs/trainer/pso.yaml``)."""
+
+    n_particles: int
+    iterations: int
+    switch_iteration: int
+    w_global: float
+    w_local: float
+    c1: float
+    c2: float
+    vmax_fraction: float
+    bound_handling: str
+    k1: float
+    k2: float
+    k3: float
+    k4: float
+    v_ref: float
+    lower: tuple[float, ...]
+    upper: tuple[float, ...]
+    steps: int
+    time_limit: float
+    base_controller: str | Path
+    export_preset: str | None
+    num_threads: int | None
+
+    @classmethod
+    def from_config(cls, t: Mapping[str, Any]) -> PSOSettings:
+        check_keys(t, PSO_KEYS)
+        missing = [k for k in PSO_KEYS if k not in t and k not in ("export_preset", "num_threads")]
+        if missing:
+            raise ConfigError(f"trainer.{missing[0]}: missing setting")
+        lower, upper = _check_bounds(t.get("bounds"))
+        num_threads = t.get("num_threads")
+        if num_threads is not None:
+            num_threads = check_int(t, "num_threads", ge=1)
+        export = t.get("export_preset")
+        if export is not None and (not isinstance(export, str) or not export.endswith((".yaml", ".yml"))):
+            raise ConfigError(f"trainer.export_preset: must be null or a .yaml path, got {export!r}")
+        base = t.get("base_controller")
+        if not isinstance(base, str) or not base:
+            raise ConfigError(f"trainer.base_controller: must be a preset name or .yaml path, got {base!r}")
+        return cls(
+            n_particles=check_int(t, "n_particles", ge=2), iterations=check_int(t, "iterations", ge=1),
+            switch_iteration=check_int(t, "switch_iteration", ge=0),
+            w_global=check_float(t, "w_global", ge=0.0), w_local=check_float(t, "w_local", ge=0.0),
+            c1=check_float(t, "c1", ge=0.0), c2=check_float(t, "c2", ge=0.0),
+            vmax_fraction=check_float(t, "vmax_fraction", gt=0.0),
+            bound_handling=check_choice(t, "bound_handling", ("reflect", "clamp")),
+            k1=check_float(t, "k1", ge=0.0), k2=check_float(t, "k2", ge=0.0),
+            k3=check_float(t, "k3", ge=0.0), k4=check_float(t, "k4", ge=0.0),
+            v_ref=check_float(t, "v_ref", gt=0.0), lower=lower, upper=upper,
+            steps=check_int(t, "steps", ge=1), time_limit=check_float(t, "time_limit", gt=0.0),
+            base_controller=resolve_preset(base), export_preset=export, num_threads=num_threads)
+
+
+def _check_bounds(bounds: Any) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """``trainer.bounds``: ``{name: [lower, upper]}`` for the six parameters, in ``[0, 1]``."""
+    if not isinstance(bounds, Mapping):
+        raise ConfigError(f"trainer.bounds: must map {list(PARAM_NAMES)} to [lower, upper], got {bounds!r}")
+    names = list(bounds)
+    if sorted(names) != sorted(PARAM_NAMES):
+        extra = sorted(set(names) - set(PARAM_NAMES))
+        missing = [n for n in PARAM_NAMES if n not in bounds]
+        key = f"trainer.bounds.{extra[0]}" if extra else f"trainer.bounds.{missing[0]}"
+        raise ConfigError(f"{key}: bounds must name exactly {list(PARAM_NAMES)}")
+    lower, upper = [], []
+    for n in PARAM_NAMES:
+        b = bounds[n]
+        ok = (isinstance(b, (list, tuple)) and len(b) == 2
+              and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in b))
+        if not ok:
+            raise ConfigError(f"trainer.bounds.{n}: must be [lower, upper] numbers, got {b!r}")
+        lo, hi = float(b[0]), float(b[1])
+        if not lo < hi:
+            raise ConfigError(f"trainer.bounds.{n}: lower {lo} must be < upper {hi}")
+        if lo < 0.0 or hi > 1.0:
+            raise ConfigError(f"trainer.bounds.{n}: [{lo}, {hi}] must lie in [0, 1] "
+                              f"(T1, T2 are fractions of T3, A of max_torque)")
+        lower.append(lo)
+        upper.append(hi)
+    return tuple(lower), tuple(upper)
+
+
+#: ``trainer.bounds`` of the paper's Eq. (4).
+PAPER_BOUNDS_CONFIG = {n: [lo, hi] for n, lo, hi in zip(PAPER_BOUNDS.names, PAPER_BOUNDS.lower,
+                                                         PAPER_BOUNDS.upper)}
+
+
+# ---------------------------------------------------------------------------- problem
+class MotorPatternProblem:
+    """Robot evaluation of motor-pattern parameter sets (Section V-A).
+
+    Args:
+        controller_config: the base B4LC preset dict (its ``motor_patterns.params`` are
+            overridden per robot); CFV is switched off.
+        steps: walking steps that end an episode as a success (30 in the paper).
+        time_limit: seconds after which an episode is cut (safety net; the fitness uses the
+            steps up to it).
+        weights: ``(k1, k2, k3, k4)`` of Eq. (5).
+        v_ref: reference speed of Eq. (8).
+        num_threads: env stepping threads (default: all cores).
+    """
+
+    def __init__(self, controller_config: dict, *, steps: int, time_limit: float,
+                 weights: tuple[float, float, float, float], v_ref: float, num_threads: int | None = None,
+                 task: str = "walk"):
+        from b4lc_torch.fitness import fitness  # fails here, before any simulation, if missing
+
+        self._fitness = fitness
+        self.config = controller_config
+        self.steps, self.time_limit, self.weights, self.v_ref = steps, time_limit, weights, v_ref
+        self.num_threads, self.task = num_threads, task
+        self.dt = float(controller_config["control_timestep"])
+        self.max_steps = int(math.ceil(time_limit / self.dt - 1e-9)) + 1
+        self.policy = B4LC(controller_config, cfv=None)
+
+    def evaluate(self, positions: torch.Tensor, seed: int) -> TensorDict:
+        """Fitness of each row of ``positions`` ``[N, 6]`` on N robots of an env seeded with
+        ``seed``: the :func:`~b4lc_torch.fitness.fitness` TensorDict ``[N]`` (``"fitness"``,
+        ``f1``..``f4``, ``walking_steps``, ``fell``, ...) plus ``"control_steps"``."""
+        n = positions.shape[0]
+        env = TransformedEnv(
+            make_env(self.task, num_envs=n, seed=seed, control_timestep=self.dt, time_limit=self.time_limit,
+                     step_limit=self.steps, num_threads=self.num_threads),
+            self.policy.make_primer())
+        try:
+            td0 = env.reset()
+            td0.set(("b4lc", "motor_params"), positions.detach().to(torch.float32))
+            with torch.no_grad():
+                rollout = env.rollout(self.max_steps, self.policy, tensordict=td0, auto_reset=False,
+                                      break_when_all_done=True)
+        finally:
+            env.close()
+        k1, k2, k3, k4 = self.weights
+        out = self._fitness(rollout, k1, k2, k3, k4, self.v_ref)
+        out.set("control_steps", torch.full((n,), rollout.shape[1], dtype=torch.int64))
+        return out
+
+
+# ---------------------------------------------------------------------------- trainer
+def _stats(f: torch.Tensor) -> dict[str, float]:
+    fin = f[torch.isfinite(f)]
+    if fin.numel() == 0:
+        nan = float("nan")
+        return {"mean": nan, "min": nan, "max": nan, "std": nan, "n_finite": 0}
+    return {"mean": float(fin.mean()), "min": float(fin.min()), "max": float(fin.max()),
+            "std": float(fin.std(unbiased=False)), "n_finite": int(fin.numel())}
+
+
+def _nanmean(x: torch.Tensor) -> float:
+    x = x.to(torch.float64)
+    return float(x[torch.isfinite(x)].mean()) if torch.isfinite(x).any() else float("nan")
+
+
+class PSOTrainer:
+    """PSO over the motor patterns: problem + ParticleSwarm + RunLogger (see module docs).
+
+    ``cfg``: the full training config (``configs/train.yaml`` with ``trainer: pso``), a
+    ``DictConfig`` or a dict. All settings are checked here, before any simulation runs
+    (:class:`~b4lc_torch.trainers.base.ConfigError` names the key).
+    """
+
+    kind = "pso"
+
+    def __init__(self, cfg: Any):
+        self.run, trainer = split_config(cfg, PSO_KEYS, "pso")
+        self.settings = s = PSOSettings.from_config(trainer)
+        self.trainer_cfg = trainer
+        self.seed = int(self.run["seed"])
+        self.run_dir, resume_from = prepare_run_dir(self.run)
+        ck = None
+        if resume_from is not None:
+            ck = load_checkpoint(resume_from, kind="pso")
+            check_resume_config(ck["config"]["trainer"], trainer, PSO_MUTABLE)
+            if ck["config"]["seed"] != self.seed:
+                raise ConfigError(f"seed: resumed run was started with {ck['config']['seed']}, got {self.seed}")
+        self.base_config = load_config(s.base_controller)
+        if ck is not None and ck["controller_config"] != self.base_config:
+            log.warning("controller preset %s changed since the run started; resuming with the "
+                        "checkpointed copy", s.base_controller)
+            self.base_config = ck["controller_config"]
+        self.inertia = SwitchInertia(s.w_global, s.w_local, s.switch_iteration)
+        self.searcher = ParticleSwarm(
+            s.lower, s.upper, n_particles=s.n_particles, c1=s.c1, c2=s.c2, inertia=self.inertia,
+            bound_handling=s.bound_handling, vmax_fraction=s.vmax_fraction, seed=self.seed)
+        self.problem = MotorPatternProblem(self.base_config, steps=s.steps, time_limit=s.time_limit,
+                                           weights=(s.k1, s.k2, s.k3, s.k4), v_ref=s.v_ref,
+                                           num_threads=s.num_threads)
+        history = None
+        if ck is not None:
+            self.searcher.load_state_dict(ck["searcher"])
+            history = ck["history"]
+            log.info("resuming PSO from %s at iteration %d", resume_from, self.searcher.iteration)
+        self.logger = RunLogger(self.run_dir, {"pso": PSO_COLUMNS}, logger_type=self.run["logger"],
+                                exp_name="pso", history=history)
+
+    @property
+    def checkpoint_path(self) -> Path:
+        return self.run_dir / CHECKPOINT_NAME
+
+    def config_dict(self) -> dict:
+        return {**self.run, "trainer": self.trainer_cfg}
+
+    def step(self) -> dict[str, Any]:
+        """One iteration: ask, evaluate, tell, log, checkpoint. Returns the logged row."""
+        s, it = self.settings, self.searcher.iteration
+        t0 = time.perf_counter()
+        inertia = self.inertia(it)  # the omega this tell() uses
+        positions = self.searcher.ask()
+        result = self.problem.evaluate(positions, episode_seed(self.seed, it, s.n_particles))
+        f = result["fitness"].to(torch.float64)
+        self.searcher.tell(f)
+        st = _stats(f)
+        best = self.searcher.best_position.tolist()
+        finite_f = torch.where(torch.isfinite(f), f, torch.full_like(f, -math.inf))
+        row = {"iteration": it, "best_so_far": float(self.searcher.best_fitness), **st,
+               "iteration_best": float(finite_f.max()), "inertia": float(inertia),
+               "mean_walking_steps": _nanmean(result["walking_steps"]),
+               "max_walking_steps": float(result["walking_steps"].max()),
+               "fell": int(result["fell"].sum()),
+               **{f"mean_{k}": _nanmean(result[k]) for k in ("f1", "f2", "f3", "f4")},
+               "control_steps": int(result["control_steps"][0]),
+               "seconds": time.perf_counter() - t0,
+               **{f"best_{n}": v for n, v in zip(PARAM_NAMES, best)}}
+        self.logger.log("pso", row, step=it)
+        self.save_checkpoint()
+        return row
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"config": self.config_dict(), "iteration": self.searcher.iteration,
+                "searcher": self.searcher.state_dict(), "history": self.logger.state_dict(),
+                "best_position": self.searcher.best_position, "best_fitness": self.searcher.best_fitness,
+                "param_names": list(PARAM_NAMES), "controller_config": self.base_config}
+
+    def save_checkpoint(self) -> Path:
+        return save_checkpoint(self.checkpoint_path, self.kind, self.state_dict())
+
+    def train(self) -> dict[str, Any]:
+        """Run the remaining iterations, then write the preset and Fig. 6. Returns a summary."""
+        s = self.settings
+        bar = make_progress(s.iterations, min(self.searcher.iteration, s.iterations), "pso",
+                            self.run["progress"])
+        try:
+            while self.searcher.iteration < s.iterations:
+                row = self.step()
+                bar.update(1)
+                bar.set_postfix(best=f"{row['best_so_far']:.4g}", mean=f"{row['mean']:.4g}")
+        finally:
+            bar.close()
+            self.logger.close()
+        return self.finish()
+
+    def finish(self) -> dict[str, Any]:
+        from b4lc_torch.plots import plot_pso
+
+        best = self.searcher.best_position
+        preset = self.run_dir / "optimized.yaml"
+        write_preset(self.settings.base_controller, best.tolist(), preset,
+                     header=f"PSO run {self.run_dir} (seed {self.seed}): best fitness "
+                            f"{float(self.searcher.best_fitness):.6g} after {self.searcher.iteration} iterations")
+        if self.settings.export_preset:
+            write_preset(self.settings.base_controller, best.tolist(), Path(self.settings.export_preset),
+                         header=f"exported from {preset}")
+            log.info("exported the optimized preset to %s", self.settings.export_preset)
+        fig = plot_pso(self.logger.path("pso"), self.run_dir / "fig6_pso.png")
+        log.info("PSO done: best fitness %.6g at %s -> %s, %s", float(self.searcher.best_fitness),
+                 [round(x, 4) for x in best.tolist()], preset, fig)
+        return {"best_position": best, "best_fitness": self.searcher.best_fitness, "preset": preset,
+                "figure": fig, "checkpoint": self.checkpoint_path, "csv": self.logger.path("pso")}
+
+
+# ---------------------------------------------------------------------------- preset
+_PARAMS_LINE = re.compile(r"^(?P<indent>[ \t]+)params:[ \t]*\[[^\]]*\]")
+
+
+def write_preset(base: str | Path, params: list[float], path: Path, header: str = "") -> Path:
+    """Write a copy of the base preset with ``motor_patterns.params`` replaced by ``params``.
+
+    The base file's text (comments included) is kept and only the ``params:`` line of the
+    ``motor_patterns`` section is rewritten; if that line cannot be found the preset is dumped
+    with PyYAML. The written file is read back and checked. Written atomically.
+    """
+    import os
+
+    if len(params) != 6:
+        raise ValueError(f"expected 6 motor-pattern parameters, got {len(params)}")
+    src = Path(base) if Path(base).suffix in (".yaml", ".yml") else PRESET_DIR / f"{base}.yaml"
+    text = src.read_text()
+    values = ", ".join(repr(float(v)) for v in params)
+    lines, in_mp, done = text.splitlines(keepends=True), False, False
+    for i, line in enumerate(lines):
+        if re.match(r"^motor_patterns:\s*(#.*)?$", line):
+            in_mp = True
+            continue
+        if in_mp and re.match(r"^\S", line):
+            in_mp = False
+        m = _PARAMS_LINE.match(line) if in_mp else None
+        if m and not done:
+            rest = line[m.end():]
+            lines[i] = f"{m['indent']}params: [{values}]{rest if rest.strip() else chr(10)}"
+            done = True
+    if done:
+        out = "".join(lines)
+    else:
+        config = yaml.safe_load(text)
+        config["motor_patterns"]["params"] = [float(v) for v in params]
+        out = yaml.safe_dump(config, sort_keys=False)
+    if header:
+        out = "".join(f"# {h}\n" for h in header.splitlines()) + f"# base preset: {src}\n" + out
+    check = yaml.safe_load(out)
+    if [float(v) for v in check["motor_patterns"]["params"]] != [float(v) for v in params]:
+        raise RuntimeError(f"writing {path}: motor_patterns.params did not round-trip")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(out)
+    os.replace(tmp, path)
+    return path
+
+
+def run_pso(cfg: Any) -> dict[str, Any]:
+    """Build a :class:`PSOTrainer` from ``cfg`` and train it."""
+    return PSOTrainer(cfg).train()

@@ -1,0 +1,18 @@
+# Training entry point: `python scripts/train.py [trainer=pso|emrl] [key=value ...]`.
+# PSO of the motor patterns (Sec. III-B/C, V-A, Fig. 6), then EM-RL of the CFV reflexes (Sec. IV, V-B, Fig. 7).
+defaults:
+  - trainer: pso
+  - _self_
+
+seed: 0                                   # run seed: PSO swarm / EM-RL exploration, env seeds per iteration
+run_dir: outputs/${trainer.name}/seed${seed}   # CSV logs, checkpoint.pt, figures, optimized.yaml (relative to the cwd)
+resume: false                             # continue from <run_dir>/checkpoint.pt (bit-exact with an uninterrupted run)
+overwrite: false                          # allow starting over in a run_dir that already holds a checkpoint
+logger: auto                              # TorchRL logger mirror: auto (tensorboard if importable, else csv) | tensorboard | csv | none
+progress: true                            # tqdm progress bar
+
+hydra:
+  run:
+    dir: ${run_dir}                       # Hydra's .hydra/ and train.log go into the run folder
+  job:
+    chdir: false

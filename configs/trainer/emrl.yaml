@@ -1,0 +1,26 @@
+# EM-RL of the learned CFV reflexes a = theta^T Phi(s) on rough ground (paper Sec. IV, V-B).
+name: emrl
+episodes: 500              # total episodes (updates = episodes / K)
+K: 1                       # exploratory episodes per update, run side by side (K=1: the paper's protocol)
+num_best: 10               # sigma of Eq. (13): best episodes of all past ones used by the update
+explore_scale: 5.0         # std of the parameter-space exploration theta_k = theta + eps (theta in N m)
+decay: 0.995               # exploration scale *= decay after every update
+min_scale: 0.5             # floor of the exploration scale
+max_episodes: null         # cap of the episode memory (null: keep all; lowest returns are evicted)
+reward_gain: 3.0           # k of Eq. (14): r = exp(-k |dXcom|), 1/m (the paper gives no value)
+rbf:                       # RBF grid over s = [x1 CoM-foot (m), x2 CoM velocity (m/s), x3 stance progress]
+  centers_per_dim: [5, 5, 3]
+  low: [-0.3, 0.0, 0.0]
+  high: [0.3, 2.0, 1.0]
+  width_factor: 1.0
+output_scale: 1.0          # N m per unit of theta^T Phi
+max_torque: 60.0           # N m clamp of the CFV torque (null: none)
+init_std: 2.0              # theta_0 ~ N(0, init_std^2) ("initialized randomly", Sec. V-B)
+max_height: 0.04           # m, structures of the rough ground (4 cm)
+steps: 30                  # walking steps that end an episode (or a fall)
+time_limit: 25.0           # s, safety net
+base_controller: optimized # falls back to hand_tuned (log line) while configs/controller/optimized.yaml is missing
+eval_every: 10             # evaluate the mean policy every N updates (0: never)
+eval_episodes: 1           # robots per evaluation
+plot_group: null           # Fig. 7: episodes per point (null: one point per update; with K=1 try 10)
+num_threads: null          # env stepping threads (null: all cores)

@@ -1,0 +1,31 @@
+# PSO of the six motor-pattern parameters [T_a1, T_a2, A_a, T_h1, T_h2, A_h] (paper Sec. III-B/C, V-A).
+name: pso
+n_particles: 20            # swarm size = robots of the batched env
+iterations: 200
+# Inertia omega of Eq. (2): global search, then local search from switch_iteration on (Sec. V-A).
+switch_iteration: 160
+w_global: 0.9
+w_local: 0.4
+c1: 1.49445                # acceleration constants of Eq. (2)
+c2: 1.49445
+vmax_fraction: 0.5         # |v_d| <= vmax_fraction * (upper_d - lower_d)
+bound_handling: reflect    # reflect | clamp
+# Fitness F = k1 f1 - k2 f2 - k3 f3 - k4 f4 (Eq. 5): walking steps, sum |dXcom| per step,
+# mean (V_ref - V)^2 in cyclic walking, mean Lock Hip torque (N m). The paper gives no values.
+k1: 1.0
+k2: 1.0
+k3: 5.0
+k4: 0.02
+v_ref: 1.2                 # m/s (Sec. VI-A)
+bounds:                    # search space, Eq. (4): [lower, upper]
+  T_a1: [0.0, 0.6]
+  T_a2: [0.6, 0.9]
+  A_a: [0.0, 1.0]
+  T_h1: [0.0, 0.4]
+  T_h2: [0.4, 0.7]
+  A_h: [0.0, 1.0]
+steps: 30                  # walking steps that end an episode as a success (or a fall ends it)
+time_limit: 25.0           # s, safety net for a robot that neither falls nor walks
+base_controller: hand_tuned   # preset name (configs/controller/<name>.yaml) or a .yaml path
+export_preset: null        # also write the result here, e.g. configs/controller/optimized.yaml (used by trainer=emrl)
+num_threads: null          # env stepping threads (null: all cores)

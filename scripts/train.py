@@ -1,0 +1,47 @@
+"""Train the B4LC learning unit (Hydra): PSO of the motor patterns or EM-RL of the CFV reflexes.
+
+    python scripts/train.py                                   # trainer=pso (configs/trainer/pso.yaml)
+    python scripts/train.py trainer=emrl                      # configs/trainer/emrl.yaml
+    python scripts/train.py trainer=pso seed=1 trainer.iterations=50 run_dir=outputs/pso_try
+    python scripts/train.py trainer=pso resume=true           # continue <run_dir>/checkpoint.pt
+    python scripts/train.py trainer=pso trainer.export_preset=configs/controller/optimized.yaml
+
+Writes to ``run_dir`` (default ``outputs/<trainer>/seed<seed>``): CSV logs, ``checkpoint.pt``
+(every iteration, atomic), TorchRL logger files under ``logs/``, the figure (Fig. 6 / Fig. 7),
+and for PSO the optimized controller preset ``optimized.yaml``. A bad setting stops the run
+before any simulation with ``config error: <key>: ...`` (exit status 2).
+"""
+from __future__ import annotations
+
+import logging
+import sys
+from pathlib import Path
+
+import hydra
+from omegaconf import DictConfig
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+log = logging.getLogger("b4lc_torch.train")
+
+
+@hydra.main(config_path="../configs", config_name="train", version_base=None)
+def main(cfg: DictConfig) -> None:
+    from b4lc_torch.checkpoints import CheckpointError
+    from b4lc_torch.trainers import ConfigError, make_trainer
+
+    try:
+        trainer = make_trainer(cfg)
+    except (ConfigError, CheckpointError) as err:
+        log.error("config error: %s", err)
+        print(f"config error: {err}", file=sys.stderr)
+        sys.exit(2)
+    summary = trainer.train()
+    for key in ("best_fitness", "best_return", "preset", "figure", "checkpoint"):
+        if key in summary:
+            value = summary[key]
+            print(f"{key}: {value.item() if hasattr(value, 'item') else value}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,49 @@
+"""``scripts/evaluate.py`` end to end: the JSON schema, and the one-line error of a bad preset."""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "scripts" / "evaluate.py"
+EPISODE_KEYS = {"seed", "steps", "fell", "mean_speed", "velocity_deviation_pct",
+                "ankle_torque_per_cycle", "hip_torque_per_cycle", "xcom_deviation_per_cycle"}
+SUMMARY_KEYS = {"success_rate", "mean_speed", "velocity_deviation_pct", "ankle_torque_per_cycle",
+                "hip_torque_per_cycle", "xcom_deviation_per_cycle"}
+
+
+def run(tmp_path, *overrides):
+    env = {**os.environ, "HYDRA_FULL_ERROR": "0"}
+    return subprocess.run([sys.executable, str(SCRIPT), f"hydra.run.dir={tmp_path / 'hydra'}",
+                           *overrides], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=300, env=env)
+
+
+def is_number_or_null(v):
+    return v is None or isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def test_evaluate_writes_json(tmp_path):
+    out = tmp_path / "eval.json"
+    proc = run(tmp_path, "episodes=2", "steps=1", "time_limit=1.0", f"output={out}")
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(out.read_text())
+    assert set(result) == {"episodes", "summary"}
+    assert len(result["episodes"]) == 2
+    for i, e in enumerate(result["episodes"]):
+        assert set(e) == EPISODE_KEYS
+        assert e["seed"] == i and isinstance(e["steps"], int) and isinstance(e["fell"], bool)
+        assert all(is_number_or_null(e[k]) for k in EPISODE_KEYS - {"seed", "steps", "fell"})
+    assert set(result["summary"]) == SUMMARY_KEYS
+    assert 0.0 <= result["summary"]["success_rate"] <= 1.0
+    assert all(is_number_or_null(v) for v in result["summary"].values())
+    assert "success rate" in proc.stdout
+
+
+def test_unknown_preset_is_a_one_line_error(tmp_path):
+    proc = run(tmp_path, "controller=no_such_preset", "episodes=1")
+    assert proc.returncode == 2
+    lines = [l for l in proc.stderr.splitlines() if l.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error:") and "no_such_preset" in lines[0]
+    assert "Traceback" not in proc.stdout + proc.stderr

@@ -1,0 +1,325 @@
+"""Tests of the PSO and EM-RL trainers, their checkpoints, config checks, plots and CLI.
+
+Episodes are tiny (a fraction of a second, the robot only stands), so nothing here depends on
+the controller walking well: the tests check plumbing, logging, checkpoints and exact resume.
+"""
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+import yaml
+from hydra import compose, initialize_config_dir
+
+from b4lc_torch.checkpoints import CheckpointError, CFVSlot, load_cfv_checkpoint, load_checkpoint
+from b4lc_torch.control.controller import B4LC
+from b4lc_torch.control.presets import load_config
+from b4lc_torch.trainers import ConfigError, make_trainer
+from b4lc_torch.trainers import emrl as emrl_mod
+from b4lc_torch.trainers import pso as pso_mod
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = ROOT / "configs"
+TINY = 0.3  # s of simulated time per episode: the robot is still standing
+
+PSO_TINY = ["trainer=pso", "trainer.n_particles=4", f"trainer.time_limit={TINY}",
+            "trainer.base_controller=hand_tuned"]
+EMRL_TINY = ["trainer=emrl", "trainer.K=2", "trainer.episodes=4", f"trainer.time_limit={TINY}",
+             "trainer.base_controller=hand_tuned", "trainer.eval_every=1", "trainer.num_best=3"]
+
+
+def make_cfg(run_dir: Path, *overrides: str, logger: str = "none"):
+    with initialize_config_dir(config_dir=str(CONFIGS), version_base=None):
+        return compose("train", overrides=[f"run_dir={run_dir}", "progress=false", f"logger={logger}",
+                                           *overrides])
+
+
+def read_rows(path: Path) -> list[dict]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def strip_timing(rows: list[dict]) -> list[dict]:
+    return [{k: v for k, v in r.items() if k != "seconds"} for r in rows]
+
+
+# ------------------------------------------------------------------------------ PSO
+@pytest.fixture(scope="module")
+def pso_run(tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("pso") / "run"
+    trainer = make_trainer(make_cfg(run_dir, *PSO_TINY, "trainer.iterations=2", logger="csv"))
+    summary = trainer.train()
+    return run_dir, trainer, summary
+
+
+def test_pso_run_writes_outputs(pso_run):
+    run_dir, trainer, summary = pso_run
+    rows = read_rows(run_dir / "pso.csv")
+    assert [int(r["iteration"]) for r in rows] == [0, 1]
+    for r in rows:
+        assert float(r["min"]) <= float(r["mean"]) <= float(r["max"]) <= float(r["best_so_far"]) + 1e-9
+    assert float(rows[1]["best_so_far"]) >= float(rows[0]["best_so_far"])
+    # TorchRL CSV logger mirror
+    assert (run_dir / "logs" / "pso" / "scalars" / "pso" / "best_so_far.csv").is_file()
+    # Fig. 6
+    png = run_dir / "fig6_pso.png"
+    assert png.is_file() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # preset: the base preset with motor_patterns.params replaced by the best position
+    preset = load_config(run_dir / "optimized.yaml")
+    base = load_config("hand_tuned")
+    best = summary["best_position"].tolist()
+    assert preset["motor_patterns"]["params"] == pytest.approx(best, abs=0, rel=0)
+    assert {k: v for k, v in preset.items() if k != "motor_patterns"} == \
+        {k: v for k, v in base.items() if k != "motor_patterns"}
+    assert float(summary["best_fitness"]) == pytest.approx(float(rows[-1]["best_so_far"]), rel=1e-12)
+    lo, hi = trainer.settings.lower, trainer.settings.upper
+    assert all(l <= x <= h for x, l, h in zip(best, lo, hi))
+
+
+def test_pso_checkpoint_loads_weights_only(pso_run):
+    run_dir, trainer, _ = pso_run
+    path = run_dir / "checkpoint.pt"
+    ck = torch.load(path)  # default weights_only=True
+    torch.load(path, weights_only=True)
+    assert ck["kind"] == "pso" and ck["iteration"] == 2
+    assert ck["config"]["trainer"]["n_particles"] == 4 and ck["config"]["seed"] == 0
+    assert torch.equal(ck["searcher"]["swarm"]["position"], trainer.searcher.state_dict()["swarm"]["position"])
+    assert len(ck["history"]["pso"]) == 2
+    assert not list(run_dir.glob(".checkpoint.pt.tmp*"))  # atomic write left no temp file
+
+
+def test_pso_resume_is_exact(pso_run, tmp_path):
+    run_dir_a, trainer_a, _ = pso_run
+    run_b = tmp_path / "b"
+    first = make_trainer(make_cfg(run_b, *PSO_TINY, "trainer.iterations=1"))
+    first.train()
+    assert load_checkpoint(run_b / "checkpoint.pt", "pso")["iteration"] == 1
+    resumed = make_trainer(make_cfg(run_b, *PSO_TINY, "trainer.iterations=2", "resume=true"))
+    assert resumed.searcher.iteration == 1
+    resumed.train()
+    sa, sb = trainer_a.searcher.state_dict(), resumed.searcher.state_dict()
+    for key in sa["swarm"]:
+        assert torch.equal(sa["swarm"][key], sb["swarm"][key]), key
+    assert torch.equal(sa["global_best_position"], sb["global_best_position"])
+    assert torch.equal(sa["global_best_fitness"], sb["global_best_fitness"])
+    assert torch.equal(sa["rng_state"], sb["rng_state"]) and sa["iteration"] == sb["iteration"] == 2
+    assert strip_timing(read_rows(run_dir_a / "pso.csv")) == strip_timing(read_rows(run_b / "pso.csv"))
+    # a resumed run must keep the searcher settings
+    with pytest.raises(ConfigError, match=r"trainer\.c1"):
+        make_trainer(make_cfg(run_b, *PSO_TINY, "trainer.iterations=3", "trainer.c1=1.0", "resume=true"))
+
+
+def test_motor_params_reach_every_step(monkeypatch):
+    """("b4lc", "motor_params") set on the reset tensordict is seen by the controller at every step."""
+    problem = pso_mod.MotorPatternProblem(load_config("hand_tuned"), steps=30, time_limit=0.02,
+                                          weights=(1.0, 1.0, 1.0, 1.0), v_ref=1.2)
+    positions = torch.tensor([[0.1, 0.7, 0.2, 0.1, 0.5, 0.3], [0.5, 0.8, 0.9, 0.3, 0.6, 0.8]], dtype=torch.float64)
+    seen = []
+    forward = problem.policy.motor_patterns.forward
+
+    def spy(t_lp, t_ahs, params=None):
+        seen.append(params)
+        return forward(t_lp, t_ahs, params)
+
+    monkeypatch.setattr(problem.policy.motor_patterns, "forward", spy)
+    out = problem.evaluate(positions, seed=0)
+    assert out["fitness"].shape == (2,)
+    assert len(seen) == int(out["control_steps"][0]) >= 10
+    assert all(p is not None and torch.equal(p, positions.float()) for p in seen)
+
+
+# ------------------------------------------------------------------------------ EM-RL
+@pytest.fixture(scope="module")
+def emrl_run(tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("emrl") / "run"
+    trainer = make_trainer(make_cfg(run_dir, *EMRL_TINY))
+    summary = trainer.train()
+    return run_dir, trainer, summary
+
+
+def test_emrl_run_writes_outputs(emrl_run):
+    run_dir, trainer, summary = emrl_run
+    rows = read_rows(run_dir / "emrl_episodes.csv")
+    assert [(int(r["update"]), int(r["k"])) for r in rows] == [(0, 0), (0, 1), (1, 0), (1, 1)]
+    assert all(float(r["return"]) > 0 and float(r["explore_scale"]) > 0 for r in rows)
+    assert len(read_rows(run_dir / "emrl_eval.csv")) == 2
+    assert (run_dir / "fig7_emrl.png").read_bytes()[:4] == b"\x89PNG"
+    ck = torch.load(run_dir / "checkpoint.pt")
+    assert ck["kind"] == "emrl" and ck["iteration"] == 2
+    assert ck["loss"]["_extra_state"]["memory_return"].shape == (4,)
+    assert trainer.loss.update_count == 2 and trainer.loss.num_episodes == 4
+
+
+def test_emrl_resume_is_exact(emrl_run, tmp_path):
+    run_dir_a, trainer_a, _ = emrl_run
+    run_b = tmp_path / "b"
+    overrides = [o for o in EMRL_TINY if not o.startswith("trainer.episodes")]
+    make_trainer(make_cfg(run_b, *overrides, "trainer.episodes=2")).train()
+    resumed = make_trainer(make_cfg(run_b, *overrides, "trainer.episodes=4", "resume=true"))
+    assert resumed.loss.update_count == 1
+    resumed.train()
+    sa, sb = trainer_a.loss.state_dict(), resumed.loss.state_dict()
+    for key in sa:
+        if key != "_extra_state":
+            assert torch.equal(sa[key], sb[key]), key
+    ea, eb = sa["_extra_state"], sb["_extra_state"]
+    for key, value in ea.items():
+        if isinstance(value, torch.Tensor):
+            assert torch.equal(value, eb[key]), key
+        else:
+            assert value == eb[key], key
+    assert strip_timing(read_rows(run_dir_a / "emrl_episodes.csv")) == \
+        strip_timing(read_rows(run_b / "emrl_episodes.csv"))
+    assert read_rows(run_dir_a / "emrl_eval.csv") == read_rows(run_b / "emrl_eval.csv")
+
+
+def test_load_cfv_checkpoint(emrl_run):
+    run_dir, trainer, _ = emrl_run
+    slot = load_cfv_checkpoint(run_dir / "checkpoint.pt")
+    assert isinstance(slot, CFVSlot) and not slot.training
+    assert torch.equal(slot.net.theta.detach(), trainer.net.theta.detach())
+    state = torch.randn(3, 2, 3) * torch.tensor([0.2, 1.0, 0.5])
+    err, integral = torch.zeros(3, 1), torch.zeros(3, 1)
+    out = slot(state, err, integral)
+    assert out.shape == (3, 2)
+    assert torch.allclose(out, trainer.net(state))
+    # per-robot theta (the batched-theta forward used by K exploratory episodes)
+    theta = torch.randn(3, slot.n_features)
+    slot.set_episode_theta(theta)
+    assert torch.allclose(slot(state, err, integral)[1], trainer.net(state[1:2], theta[1:2])[0])
+    slot.set_episode_theta(None)
+    # fits the controller's cfv slot
+    B4LC(load_config("hand_tuned"), cfv=slot)
+
+
+def test_load_cfv_checkpoint_errors(emrl_run, pso_run, tmp_path):
+    def one_line(excinfo):
+        msg = str(excinfo.value)
+        assert "\n" not in msg
+        return msg
+
+    with pytest.raises(CheckpointError, match="not found") as e:
+        load_cfv_checkpoint(tmp_path / "missing.pt")
+    one_line(e)
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"this is not a checkpoint")
+    with pytest.raises(CheckpointError, match="corrupted") as e:
+        load_cfv_checkpoint(bad)
+    one_line(e)
+    truncated = tmp_path / "truncated.pt"
+    truncated.write_bytes((emrl_run[0] / "checkpoint.pt").read_bytes()[:300])
+    with pytest.raises(CheckpointError, match="corrupted"):
+        load_cfv_checkpoint(truncated)
+    with pytest.raises(CheckpointError, match="'pso' checkpoint") as e:
+        load_cfv_checkpoint(pso_run[0] / "checkpoint.pt")
+    one_line(e)
+    other = tmp_path / "other.pt"
+    torch.save({"theta": torch.zeros(3)}, other)
+    with pytest.raises(CheckpointError, match="not a b4lc_torch trainer checkpoint"):
+        load_cfv_checkpoint(other)
+    ck = torch.load(emrl_run[0] / "checkpoint.pt")
+    ck["cfv"]["theta"] = torch.zeros(7)
+    wrong = tmp_path / "wrong_layout.pt"
+    torch.save(ck, wrong)
+    with pytest.raises(CheckpointError, match="theta has shape") as e:
+        load_cfv_checkpoint(wrong)
+    one_line(e)
+
+
+def test_emrl_base_controller_fallback(monkeypatch, tmp_path, caplog):
+    monkeypatch.setattr(emrl_mod, "PRESET_DIR", tmp_path)  # no optimized.yaml there
+    with caplog.at_level("INFO", logger="b4lc_torch.train"):
+        assert emrl_mod.resolve_base_controller("optimized") == "hand_tuned"
+    assert "falling back to hand_tuned" in caplog.text
+    (tmp_path / "optimized.yaml").write_text("x: 1\n")
+    monkeypatch.setattr("b4lc_torch.trainers.base.PRESET_DIR", tmp_path)
+    assert emrl_mod.resolve_base_controller("optimized") == "optimized"
+
+
+# ------------------------------------------------------------------------ config checks
+@pytest.fixture
+def no_simulation(monkeypatch):
+    def forbidden(*args, **kwargs):
+        raise AssertionError("simulation started despite a bad config")
+
+    monkeypatch.setattr(pso_mod, "make_env", forbidden)
+    monkeypatch.setattr(emrl_mod, "make_env", forbidden)
+
+
+@pytest.mark.parametrize("overrides, key", [
+    (["trainer=pso", "trainer.n_particles=1"], r"trainer\.n_particles"),
+    (["trainer=pso", "trainer.bounds.T_a2=[0.9,0.6]"], r"trainer\.bounds\.T_a2: lower 0\.9 must be < upper 0\.6"),
+    (["trainer=pso", "trainer.bounds.A_h=[0.0,1.5]"], r"trainer\.bounds\.A_h"),
+    (["trainer=pso", "trainer.iterations=0"], r"trainer\.iterations"),
+    (["trainer=pso", "trainer.time_limit=-1"], r"trainer\.time_limit"),
+    (["trainer=pso", "trainer.bound_handling=wrap"], r"trainer\.bound_handling"),
+    (["trainer=pso", "trainer.base_controller=nope"], r"trainer\.base_controller"),
+    (["trainer=pso", "+trainer.n_particle=3"], r"trainer\.n_particle: unknown"),
+    (["trainer=pso", "logger=wandb"], r"^logger"),
+    (["trainer=emrl", "trainer.K=0"], r"trainer\.K"),
+    (["trainer=emrl", "trainer.K=3", "trainer.episodes=4"], r"trainer\.episodes: must be a multiple"),
+    (["trainer=emrl", "trainer.decay=1.5"], r"trainer\.decay"),
+    (["trainer=emrl", "trainer.rbf.low=[0.5,0,0]", "trainer.rbf.high=[0.3,2,1]"], r"trainer\.rbf\.low"),
+    (["trainer=emrl", "trainer.rbf.centers_per_dim=[5,5]"], r"trainer\.rbf\.centers_per_dim"),
+    (["trainer=emrl", "trainer.reward_gain=0"], r"trainer\.reward_gain"),
+])
+def test_bad_config_fails_before_simulating(tmp_path, no_simulation, overrides, key):
+    with pytest.raises(ConfigError, match=key):
+        make_trainer(make_cfg(tmp_path / "run", *overrides))
+    assert not (tmp_path / "run" / "checkpoint.pt").exists()
+
+
+def test_run_dir_guards(pso_run, tmp_path, no_simulation):
+    with pytest.raises(ConfigError, match="no checkpoint"):
+        make_trainer(make_cfg(tmp_path / "empty", *PSO_TINY, "resume=true"))
+    with pytest.raises(ConfigError, match="already holds a checkpoint"):
+        make_trainer(make_cfg(pso_run[0], *PSO_TINY))
+    with pytest.raises(CheckpointError, match="'pso' checkpoint"):  # emrl resume on a PSO run
+        make_trainer(make_cfg(pso_run[0], *[o for o in EMRL_TINY], "resume=true"))
+
+
+# ------------------------------------------------------------------------------ plots / CLI
+def test_plot_script_redraws(pso_run, emrl_run):
+    sys.path.insert(0, str(ROOT / "scripts"))
+    try:
+        import plot as plot_script
+    finally:
+        sys.path.pop(0)
+    for run_dir, fig in ((pso_run[0], "fig6_pso.png"), (emrl_run[0], "fig7_emrl.png")):
+        (run_dir / fig).unlink()
+        assert plot_script.main([str(run_dir)]) == 0
+        assert (run_dir / fig).is_file()
+    assert plot_script.main([str(emrl_run[0]), "--group", "4"]) == 0
+
+
+def test_train_cli_end_to_end(tmp_path):
+    run_dir = tmp_path / "cli"
+    cmd = [sys.executable, str(ROOT / "scripts" / "train.py"), "trainer=pso", "trainer.iterations=1",
+           "trainer.n_particles=2", "trainer.time_limit=0.2", f"run_dir={run_dir}", "progress=false",
+           "logger=csv"]
+    res = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr[-3000:]
+    for name in ("pso.csv", "checkpoint.pt", "fig6_pso.png", "optimized.yaml", ".hydra/config.yaml"):
+        assert (run_dir / name).is_file(), name
+    assert torch.load(run_dir / "checkpoint.pt")["config"]["trainer"]["n_particles"] == 2
+    assert yaml.safe_load((run_dir / "optimized.yaml").read_text())["motor_patterns"]["params"]
+    bad = subprocess.run([*cmd[:-3], "trainer.n_particles=1", f"run_dir={tmp_path / 'bad'}"],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2
+    assert "config error: trainer.n_particles" in bad.stderr
+
+
+def test_default_configs_match_paper(tmp_path, no_simulation):
+    pso = make_trainer(make_cfg(tmp_path / "p", "trainer=pso"))
+    s = pso.settings
+    assert (s.n_particles, s.iterations, s.switch_iteration, s.steps, s.v_ref) == (20, 200, 160, 30, 1.2)
+    assert (s.w_global, s.w_local) == (0.9, 0.4)
+    assert list(s.lower) == list(pso_mod.PAPER_BOUNDS.lower) and list(s.upper) == list(pso_mod.PAPER_BOUNDS.upper)
+    em = make_trainer(make_cfg(tmp_path / "e", "trainer=emrl")).settings
+    assert (em.episodes, em.K, em.steps, em.max_height) == (500, 1, 30, 0.04)
+    with initialize_config_dir(config_dir=str(CONFIGS), version_base=None):
+        assert compose("train", overrides=["trainer=emrl"]).run_dir == "outputs/emrl/seed0"
