@@ -176,8 +176,11 @@ class B4LC(TensorDictModuleBase):
 
         # Knee: stance locking, propulsion release, swing flexion then extension before landing.
         kn = c["knee"]
-        # Leg swing flexes the knee for foot clearance, heel strike extends it for landing.
-        swing_knee = torch.where(ls, kn["swing_angle"], kn["landing_angle"])
+        # Leg swing flexes the knee for foot clearance, then ramps it out to the landing angle
+        # (extension must be done by the time the thigh reaches its target, or the foot lands
+        # under the body); heel strike holds it there.
+        ramp = ((leg_clock - kn["extend_after"]) / kn["extend_ramp"]).clamp(0, 1)
+        swing_knee = kn["swing_angle"] + (kn["landing_angle"] - kn["swing_angle"]) * torch.where(ls, ramp, 1.0)
         stance_knee = torch.where(wa, kn["acceptance_angle"], kn["stance_angle"])
         knee_target = torch.where(swing, swing_knee, torch.where(pr, kn["propel_angle"], stance_knee))
         kp_knee = torch.where(ls, kn["kp_swing"], torch.where(hs, kn["kp_extend"], torch.where(

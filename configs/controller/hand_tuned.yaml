@@ -29,8 +29,8 @@ posture:                     # trunk pitch / roll / yaw through the supporting h
   pitch_ref: 0.05
   kp_pitch: 1000.0
   kd_pitch: 100.0
-  kp_roll: 800.0
-  kd_roll: 80.0
+  kp_roll: 1500.0
+  kd_roll: 150.0
   kp_yaw: 300.0
   kd_yaw: 30.0
 
@@ -59,7 +59,9 @@ knee:
   swing_angle: 1.0           # flexion for foot clearance, then extension before landing
   kp_swing: 120.0
   kd_swing: 8.0
-  landing_angle: 0.05        # heel strike: knee extension reflex before landing
+  extend_after: 0.25         # s after lift-off the knee starts extending ...
+  extend_ramp: 0.12          # ... over this time, to
+  landing_angle: 0.05        # (knee extension reflex before landing)
   kp_extend: 300.0
   kd_extend: 20.0
 
