@@ -17,26 +17,8 @@ from hydra.utils import to_absolute_path
 from omegaconf import DictConfig
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from b4lc_torch.cli import preset_argument, route_controller_override  # noqa: E402
 from b4lc_torch.evaluation import format_table, run_episodes, summarise  # noqa: E402
-
-
-# configs/controller/ is a Hydra config group, so Hydra rejects a plain ``controller=X`` override
-# ("No match in the defaults list"); the launcher renames it to this key, read before cfg.controller.
-CLI_KEY = "cli_controller"
-
-
-def _route_controller_override(argv: list[str]) -> list[str]:
-    """``controller=X`` (also ``+``/``++``) -> ``++cli_controller=X``; other arguments unchanged."""
-    out = []
-    for a in argv:
-        key, eq, value = a.partition("=")
-        out.append(f"++{CLI_KEY}={value}" if eq and key.lstrip("+") == "controller" else a)
-    return out
-
-
-def _preset(name: str) -> str:
-    """A YAML path relative to the launch directory; preset names unchanged."""
-    return to_absolute_path(name) if str(name).endswith((".yaml", ".yml")) else str(name)
 
 
 @hydra.main(config_path="../configs", config_name="evaluate", version_base=None)
@@ -44,8 +26,8 @@ def main(cfg: DictConfig) -> None:
     try:
         from b4lc_torch.control.presets import load_controller
 
-        name = str(cfg.get(CLI_KEY) or cfg.controller)
-        controller = load_controller(_preset(name), cfv=cfg.cfv)
+        name = preset_argument(cfg)
+        controller = load_controller(name, cfv=cfg.cfv)
         td = run_episodes(controller, task=cfg.task, episodes=cfg.episodes, seed=cfg.seed,
                           steps=cfg.steps, time_limit=cfg.time_limit,
                           max_height=cfg.max_height if cfg.task == "rough" else None)
@@ -65,5 +47,5 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
-    sys.argv = sys.argv[:1] + _route_controller_override(sys.argv[1:])
+    sys.argv = sys.argv[:1] + route_controller_override(sys.argv[1:])
     main()

@@ -33,7 +33,7 @@ STATE = {
     "cfv_clock": ((1,), torch.float32),
 }
 OBS_KEYS = ("joint_pos", "joint_vel", "pelvis_rpy", "pelvis_angvel", "com", "com_vel", "xcom",
-            "foot_pos", "foot_force")
+            "foot_pos", "foot_vel", "foot_force")
 UNITS = ("leg_propel", "active_hip_swing", "lock_hip", "cfv", "posture", "foot_placement",
          "knee", "ankle", "holds")
 
@@ -258,7 +258,7 @@ class B4LC(TensorDictModuleBase):
                    "lock_hip": tau_lh, "cfv": tau_cfv, "posture": posture, "foot_placement": free,
                    "knee": tau_knee, "ankle": torch.stack([ankle_y - tau_lp - tau_cfv, ankle_x], -1),
                    "holds": holds}
-        activity = {"leg_propel": pr.float(), "active_hip_swing": (t_ahs >= 0).float() * (tau_ahs != 0),
+        activity = {"leg_propel": pr.float(), "active_hip_swing": (ls & (tau_ahs != 0)).float(),
                     "lock_hip": hs.float(), "cfv": (ground_share > 0).float() * (self.cfv is not None),
                     "posture": weight, "foot_placement": swing.float(), "knee": ones, "ankle": ones,
                     "holds": ones[:, :1]}

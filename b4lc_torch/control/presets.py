@@ -6,6 +6,7 @@ from pathlib import Path
 import yaml
 
 from b4lc_torch.control.controller import B4LC
+from b4lc_torch.checkpoints import load_cfv_checkpoint
 from b4lc_torch.control.reflexes import PICFV
 
 PRESET_DIR = Path(__file__).resolve().parents[2] / "configs" / "controller"
@@ -33,14 +34,16 @@ def load_config(preset: str | Path) -> dict:
 
 
 def make_cfv(config: dict, kind: str | None = None):
-    """The CFV slot module: ``"pi"`` (baseline), ``"off"``; learned networks come from checkpoints."""
-    kind = config["cfv"]["kind"] if kind is None else kind
+    """The CFV slot module: ``"pi"`` (baseline), ``"off"``, or a learned CFV checkpoint path (.pt)."""
+    kind = str(config["cfv"]["kind"] if kind is None else kind)
     if kind == "off":
         return None
     if kind == "pi":
         c = config["cfv"]
         return PICFV(c["kp"], c["ki"], c["max_torque"])
-    raise ValueError(f"cfv kind {kind!r}: expected 'pi', 'off' (or load a learned CFV checkpoint)")
+    if kind.endswith(".pt"):
+        return load_cfv_checkpoint(kind)
+    raise ValueError(f"cfv {kind!r}: expected 'pi', 'off' or the path of a learned CFV checkpoint (.pt)")
 
 
 def load_controller(preset: str | Path = "hand_tuned", cfv: str | None = None) -> B4LC:

@@ -1,0 +1,19 @@
+# scripts/render.py: a headless GIF/MP4 of one episode.
+task: walk              # walk | rough
+seed: 0
+controller: hand_tuned  # preset name or path to a preset YAML
+cfv: null               # pi | off | path to a learned CFV checkpoint; null: the preset's
+max_height: 0.04        # m (rough only)
+seconds: 10.0
+fps: 25
+width: 480
+height: 360
+camera: side            # side | back
+output: docs/walk.gif   # .gif or .mp4
+strip: null             # optional PNG path: 8 frames side by side
+
+hydra:
+  run:
+    dir: outputs/render/${now:%Y-%m-%d_%H-%M-%S}
+  job:
+    chdir: false
