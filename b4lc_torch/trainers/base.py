@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from b4lc_torch.checkpoints import to_plain
+from b4lc_torch.checkpoints import load_checkpoint, to_plain
 from b4lc_torch.control.presets import PRESET_DIR
 
 log = logging.getLogger("b4lc_torch.train")
@@ -148,6 +148,25 @@ def check_resume_config(saved: Mapping, current: Mapping, mutable: Iterable[str]
         if saved.get(k) != current.get(k):
             raise ConfigError(f"trainer.{k}: resumed run was started with {saved.get(k)!r}, "
                               f"got {current.get(k)!r} (only {sorted(mutable)} may change on resume)")
+
+
+def open_run(cfg: Any, trainer_keys: Iterable[str], kind: str, mutable: Iterable[str]):
+    """Common start of a trainer: ``(run, trainer, seed, run_dir, checkpoint or None)``.
+
+    On resume the checkpoint must be of ``kind``, its trainer settings may differ only in
+    ``mutable`` keys, and its seed must equal the run's.
+    """
+    run, trainer = split_config(cfg, trainer_keys, kind)
+    seed = int(run["seed"])
+    run_dir, resume_from = prepare_run_dir(run)
+    ck = None
+    if resume_from is not None:
+        ck = load_checkpoint(resume_from, kind=kind)
+        check_resume_config(ck["config"]["trainer"], trainer, mutable)
+        if ck["config"]["seed"] != seed:
+            raise ConfigError(f"seed: resumed run was started with {ck['config']['seed']}, got {seed}")
+        ck["resumed_from"] = str(resume_from)
+    return run, trainer, seed, run_dir, ck
 
 
 def episode_seed(seed: int, index: int, batch: int, stream: int = 0) -> int:

@@ -37,7 +37,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs import TransformedEnv
 
-from b4lc_torch.checkpoints import CFVSlot, cfv_layout, load_cfv_checkpoint, load_checkpoint, save_checkpoint
+from b4lc_torch.checkpoints import CFVSlot, cfv_layout, load_cfv_checkpoint, save_checkpoint
 from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control.presets import PRESET_DIR, load_config
 from b4lc_torch.envs.batched import make_env
@@ -51,12 +51,10 @@ from b4lc_torch.trainers.base import (
     check_floats,
     check_int,
     check_keys,
-    check_resume_config,
     episode_seed,
     make_progress,
-    prepare_run_dir,
     resolve_preset,
-    split_config,
+    open_run,
 )
 
 log = logging.getLogger("b4lc_torch.train")
@@ -233,17 +231,10 @@ class EMRLTrainer:
     kind = "emrl"
 
     def __init__(self, cfg: Any):
-        self.run, trainer = split_config(cfg, EMRL_KEYS, "emrl")
+        self.run, trainer, self.seed, self.run_dir, ck = open_run(cfg, EMRL_KEYS, "emrl", EMRL_MUTABLE)
         self.settings = s = EMRLSettings.from_config(trainer)
         self.trainer_cfg = trainer
-        self.seed = int(self.run["seed"])
-        self.run_dir, resume_from = prepare_run_dir(self.run)
-        ck = None
-        if resume_from is not None:
-            ck = load_checkpoint(resume_from, kind="emrl")
-            check_resume_config(ck["config"]["trainer"], trainer, EMRL_MUTABLE)
-            if ck["config"]["seed"] != self.seed:
-                raise ConfigError(f"seed: resumed run was started with {ck['config']['seed']}, got {self.seed}")
+        resume_from = None if ck is None else ck["resumed_from"]
         if ck is not None:
             self.base_config = ck["controller_config"]
             log.info("resuming with the checkpointed controller preset (%s)", ck["base_controller"])

@@ -39,7 +39,7 @@ import yaml
 from tensordict import TensorDict
 from torchrl.envs import TransformedEnv
 
-from b4lc_torch.checkpoints import load_checkpoint, save_checkpoint
+from b4lc_torch.checkpoints import save_checkpoint
 from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control.motor_patterns import PARAM_NAMES
 from b4lc_torch.control.presets import PRESET_DIR, load_config
@@ -55,10 +55,8 @@ from b4lc_torch.trainers.base import (
     check_float,
     check_int,
     check_keys,
-    check_resume_config,
     make_progress,
-    prepare_run_dir,
-    split_config,
+    open_run,
 )
 
 log = logging.getLogger("b4lc_torch.train")
@@ -244,17 +242,10 @@ class PSOTrainer:
     kind = "pso"
 
     def __init__(self, cfg: Any):
-        self.run, trainer = split_config(cfg, PSO_KEYS, "pso")
+        self.run, trainer, self.seed, self.run_dir, ck = open_run(cfg, PSO_KEYS, "pso", PSO_MUTABLE)
         self.settings = s = PSOSettings.from_config(trainer)
         self.trainer_cfg = trainer
-        self.seed = int(self.run["seed"])
-        self.run_dir, resume_from = prepare_run_dir(self.run)
-        ck = None
-        if resume_from is not None:
-            ck = load_checkpoint(resume_from, kind="pso")
-            check_resume_config(ck["config"]["trainer"], trainer, PSO_MUTABLE)
-            if ck["config"]["seed"] != self.seed:
-                raise ConfigError(f"seed: resumed run was started with {ck['config']['seed']}, got {self.seed}")
+        resume_from = None if ck is None else ck["resumed_from"]
         self.base_config = load_config(s.base_controller)
         if ck is not None and ck["controller_config"] != self.base_config:
             log.warning("controller preset %s changed since the run started; resuming with the "
