@@ -157,7 +157,10 @@ class B4LC(TensorDictModuleBase):
         tau_lh = torch.where(hs, R.lock_hip(swing_target, thigh, thigh_rate, fp["kp"], fp["kd"]),
                              torch.zeros_like(thigh))
         # Leg swing: Active Hip Swing drives the thigh, a soft pull towards the target guides it.
-        guide = R.pd(fp["kp_swing"], fp["kd_swing"], swing_target - thigh, thigh_rate)
+        # Its target flexes the thigh at least to ``clearance_angle`` (foot clearance at any speed);
+        # Lock Hip then retracts the leg to the placement target before landing.
+        clearance = torch.minimum(swing_target, swing_target.new_tensor(-fp["clearance_angle"]))
+        guide = R.pd(fp["kp_swing"], fp["kd_swing"], clearance - thigh, thigh_rate)
         swing_hip_y = torch.where(ls, tau_ahs + guide, tau_lh)
         swing_hip_y = torch.where(swing, swing_hip_y, torch.zeros_like(thigh))
         # Lateral foot placement in task space: the swing foot goes to XcoM + side * lat_offset.

@@ -40,6 +40,7 @@ foot_placement:              # swing leg: theta = theta0 + c_d d + c_v v (sagitt
   c_v: 0.2
   kp: 400.0                  # Lock Hip gains
   kd: 30.0
+  clearance_angle: 0.0       # rad thigh flexion the swing leg reaches at least (0: off)
   kp_swing: 150.0            # soft guidance towards the target while Active Hip Swing drives
   kd_swing: 15.0
   lat_offset: 0.05           # m; lateral placement: swing foot at XcoM + side * lat_offset
