@@ -50,6 +50,10 @@ class B4LC(TensorDictModuleBase):
     ``cfv`` is the Control-Forward-Velocity slot: any module ``(state [B,2,3], error [B,1],
     integral [B,1]) -> [B, 2]`` ankle torques, e.g. :class:`~b4lc_torch.control.reflexes.PICFV`
     or a learned network; ``None`` switches CFV off.
+
+    Values of the preset that ``forward`` reads (sections posture, foot_placement, knee, ankle,
+    cfv, xcom) may also be ``[B, 1]`` tensors: one value per robot, e.g. to search reflex gains in
+    one batched env (``scripts/tune_reflexes.py``).
     """
 
     def __init__(self, config: dict, cfv: nn.Module | None = None):
