@@ -140,3 +140,153 @@ def plot_run(run_dir: str | Path, group: int | None = None) -> list[Path]:
     if not out:
         raise FileNotFoundError(f"{run_dir} holds neither {PSO_CSV} nor {EMRL_CSV}")
     return out
+
+
+# -- Figs. 8-10: from rollout tensordicts (b4lc_torch.evaluation.run_episodes) -------------------
+
+FIG8, FIG9, FIG10 = "fig8_gait_cycle.png", "fig9_pelvis_height.png", "fig10_xcom_correction.png"
+__all__ += ["plot_gait_cycle_torques", "plot_pelvis_height", "plot_xcom_correction", "FIG8", "FIG9", "FIG10"]
+_RUN_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple")
+
+
+def _figure_rows(rows: int, width=7.0, height=5.5, sharex=True):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height), dpi=120)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(rows, 1, sharex=sharex)
+    return fig, list(np.atleast_1d(axes))
+
+
+def _note(ax, text):
+    ax.text(0.5, 0.5, text, ha="center", va="center", transform=ax.transAxes, color="0.4")
+
+
+def _robot_rows(td, robot: int):
+    """Valid rows of one robot: (time [n] in s, mask [T] bool)."""
+    from b4lc_torch import fitness as F
+
+    mask = F.episode_mask(td)[robot]
+    if ("next", "time") in td.keys(True):
+        t = td.get(("next", "time"))[robot].reshape(mask.shape[0], -1)[:, 0]
+    else:
+        import torch
+
+        t = (torch.arange(mask.shape[0], dtype=torch.float64) + 1) * F.control_dt(td)
+    return np.asarray(t[mask], dtype=float), mask
+
+
+def _shade_runs(ax, x, on, colour, label=None, alpha=0.18):
+    """Shade the x-intervals where the bool array ``on`` holds (one legend label)."""
+    on = np.asarray(on, dtype=bool)
+    if not on.any():
+        return
+    edges = np.diff(np.concatenate([[0], on.astype(int), [0]]))
+    starts, ends = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0] - 1
+    step = float(np.median(np.diff(x))) if x.size > 1 else 1.0
+    for i, (s, e) in enumerate(zip(starts, ends)):
+        ax.axvspan(x[s] - step / 2, x[e] + step / 2, color=colour, alpha=alpha, linewidth=0,
+                   label=label if i == 0 else None)
+
+
+def plot_gait_cycle_torques(runs: dict, out: str | Path, n_points: int = 100) -> Path:
+    """Fig. 8: sagittal ankle (top) and hip (bottom) torque over one normalised gait cycle
+    (0-100 %, heel strike to heel strike, both legs' cycles pooled, each cycle using its own leg's
+    joint), per run the mean (solid) and min / max (dashed) over all complete cycles of all robots.
+    Shaded: the phases where Leg Propel (ankle panel) / Active Hip Swing (hip panel) are active on
+    average (mean activity > 0.5) for the first run. Runs without a complete cycle get a note."""
+    from b4lc_torch import fitness as F
+
+    fig, (ax_a, ax_h) = _figure_rows(2)
+    panels = ((ax_a, F.ANKLE_COLUMNS, ("b4lc", "activity", "leg_propel"), "Leg Propel", "ankle"),
+              (ax_h, F.HIP_COLUMNS, ("b4lc", "activity", "active_hip_swing"), "Active Hip Swing", "hip"))
+    missing = []
+    for ax, cols, act_key, act_name, joint in panels:
+        shaded = False
+        for i, (name, td) in enumerate(runs.items()):
+            colour = _RUN_COLOURS[i % len(_RUN_COLOURS)]
+            cyc = F.normalised_cycle(td, lambda d, c=cols: F.joint_torques(d, c), n_points)
+            if not any(c.shape[0] for c in cyc["cycles"]):
+                if ax is ax_a:
+                    missing.append(name)
+                continue
+            n = sum(c.shape[0] for c in cyc["cycles"])
+            phase, pooled = cyc["phase"].numpy(), {k: v.numpy() for k, v in cyc["pooled"].items()}
+            if not shaded and act_key in td.keys(True):
+                act = F.normalised_cycle(td, act_key, n_points)["pooled"]["mean"].numpy()
+                _shade_runs(ax, phase, act > 0.5, colour, f"{act_name} active ({name})")
+                shaded = True
+            ax.plot(phase, pooled["mean"], color=colour, linewidth=1.8, label=f"{name} mean ({n} cycles)")
+            ax.plot(phase, pooled["min"], color=colour, linewidth=0.9, linestyle="--")
+            ax.plot(phase, pooled["max"], color=colour, linewidth=0.9, linestyle="--",
+                    label=f"{name} min / max")
+        ax.set_ylabel(f"{joint} torque (N m)")
+        ax.grid(alpha=0.3)
+        ax.axhline(0.0, color="0.5", linewidth=0.6)
+        if ax.lines[1:]:
+            ax.legend(loc="best", fontsize=7)
+    if missing:
+        _note(ax_a, "no complete gait cycle: " + ", ".join(missing))
+    ax_a.set_xlim(0, 100)
+    ax_a.set_title("Sagittal torques over one gait cycle (Fig. 8)")
+    ax_h.set_xlabel("gait cycle (%)")
+    return _save(fig, out)
+
+
+def _stance(td, robot, mask):
+    """[n, 2] bool: leg in a stance phase (weight acceptance, propulsion, stabilisation)."""
+    from b4lc_torch.control import phases as P
+
+    ph = td.get(("next", "b4lc", "phase"))[robot][mask]
+    stance = (ph == P.WEIGHT_ACCEPTANCE) | (ph == P.PROPULSION) | (ph == P.STABILIZATION)
+    return np.asarray(stance, dtype=bool).reshape(-1, 2)
+
+
+def plot_pelvis_height(td, out: str | Path, robot: int = 0) -> Path:
+    """Fig. 9: pelvis height (``"pelvis_pos"`` z) over time for one robot, left / right stance
+    phases shaded blue / red (both shaded: double support)."""
+    t, mask = _robot_rows(td, robot)
+    fig, ax = _figure(7.0, 3.5)
+    if t.size:
+        z = np.asarray(td.get("pelvis_pos")[robot][mask][:, 2], dtype=float)
+        stance = _stance(td, robot, mask)
+        _shade_runs(ax, t, stance[:, 0], "tab:blue", "left stance")
+        _shade_runs(ax, t, stance[:, 1], "tab:red", "right stance")
+        ax.plot(t, z, color="k", linewidth=1.2, label="pelvis height")
+        ax.set_xlim(t[0], t[-1])
+        ax.legend(loc="lower right", fontsize=8)
+    else:
+        _note(ax, "no valid rows")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("pelvis height (m)")
+    ax.set_title(f"Pelvis height, robot {robot} (Fig. 9)")
+    ax.grid(alpha=0.3)
+    return _save(fig, out)
+
+
+def plot_xcom_correction(td, out: str | Path, robot: int = 0) -> Path:
+    """Fig. 10: ΔXcom of the Xcom Correction reflex (top) and the left / right sagittal ankle
+    torques (bottom) over time for one robot."""
+    from b4lc_torch import fitness as F
+
+    t, mask = _robot_rows(td, robot)
+    fig, (ax_x, ax_t) = _figure_rows(2)
+    if t.size:
+        dx = np.asarray(F.delta_xcom(td)[robot][mask], dtype=float)
+        tau = np.asarray(F.joint_torques(td, F.ANKLE_COLUMNS)[robot][mask], dtype=float)
+        ax_x.plot(t, dx, color="tab:purple", linewidth=1.0)
+        ax_t.plot(t, tau[:, 0], color="tab:blue", linewidth=1.0, label="left ankle")
+        ax_t.plot(t, tau[:, 1], color="tab:red", linewidth=1.0, label="right ankle")
+        ax_t.legend(loc="best", fontsize=8)
+        ax_x.set_xlim(t[0], t[-1])
+    else:
+        _note(ax_x, "no valid rows")
+    for ax in (ax_x, ax_t):
+        ax.axhline(0.0, color="0.5", linewidth=0.6)
+        ax.grid(alpha=0.3)
+    ax_x.set_ylabel("ΔXcom (m)")
+    ax_t.set_ylabel("ankle torque (N m)")
+    ax_t.set_xlabel("time (s)")
+    ax_x.set_title(f"Xcom Correction, robot {robot} (Fig. 10)")
+    return _save(fig, out)

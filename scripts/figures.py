@@ -1,0 +1,61 @@
+"""Draw Figs. 8-10 of the paper from batched rollouts of a B4LC controller (and optionally a
+second one to compare with in Fig. 8).
+
+    python scripts/figures.py task=walk episodes=4 controller=hand_tuned compare=optimized out_dir=docs
+
+Writes ``fig8_gait_cycle.png`` (sagittal ankle / hip torques over a normalised gait cycle),
+``fig9_pelvis_height.png`` (pelvis height with the stance phases) and
+``fig10_xcom_correction.png`` (ΔXcom and the ankle torques) into ``out_dir``. Figs. 9 and 10 show
+robot ``robot`` of the ``controller`` run. Plotting: ``b4lc_torch.plots``.
+"""
+from __future__ import annotations
+
+import os
+import sys
+
+import hydra
+from hydra.utils import to_absolute_path
+from omegaconf import DictConfig
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from b4lc_torch.cli import preset_argument, route_controller_override  # noqa: E402
+from b4lc_torch.evaluation import run_episodes  # noqa: E402
+
+
+def _preset(name: str) -> str:
+    return to_absolute_path(name) if name.endswith((".yaml", ".yml")) else name
+
+
+@hydra.main(config_path="../configs", config_name="figures", version_base=None)
+def main(cfg: DictConfig) -> None:
+    from b4lc_torch import plots
+    from b4lc_torch.control.presets import load_controller
+
+    try:
+        names = [preset_argument(cfg)]
+        if cfg.compare:
+            names.append(_preset(str(cfg.compare)))
+        controllers = [load_controller(n, cfv=cfg.cfv) for n in names]  # fail fast on bad presets
+        if int(cfg.robot) < 0 or int(cfg.robot) >= int(cfg.episodes):
+            raise ValueError(f"robot must be in [0, episodes), got {cfg.robot}")
+        runs = {}
+        for name, controller in zip(names, controllers):
+            label = os.path.splitext(os.path.basename(name))[0]
+            runs[label] = run_episodes(controller, task=cfg.task, episodes=cfg.episodes, seed=cfg.seed,
+                                       steps=cfg.steps, time_limit=cfg.time_limit,
+                                       max_height=cfg.max_height if cfg.task == "rough" else None)
+    except (ValueError, FileNotFoundError) as e:
+        print("error: " + " ".join(str(e).split()), file=sys.stderr)
+        sys.exit(2)
+    out_dir = to_absolute_path(str(cfg.out_dir))
+    first = next(iter(runs.values()))
+    paths = [plots.plot_gait_cycle_torques(runs, os.path.join(out_dir, plots.FIG8)),
+             plots.plot_pelvis_height(first, os.path.join(out_dir, plots.FIG9), robot=int(cfg.robot)),
+             plots.plot_xcom_correction(first, os.path.join(out_dir, plots.FIG10), robot=int(cfg.robot))]
+    for p in paths:
+        print(f"wrote {p}")
+
+
+if __name__ == "__main__":
+    sys.argv = sys.argv[:1] + route_controller_override(sys.argv[1:])
+    main()
