@@ -163,7 +163,7 @@ def test_motor_patterns_per_robot_params_override():
 # -- Walking phases --------------------------------------------------------------------------------
 
 PH = dict(propel_angle=0.25, max_propulsion=0.25, min_swing=0.15, lock_margin=0.05,
-          landing_offset=0.0, swing_duration=0.35)
+          landing_offset=0.0, max_swing=0.6, swing_duration=0.35)
 
 
 def _step(phase, phase_time=(0.05, 0.05), leg_clock=(0.05, 0.05), contact=(True, True),
@@ -222,8 +222,11 @@ def test_leg_swing_to_heel_strike():
 def test_heel_strike_to_weight_acceptance_needs_foot_ahead():
     kw = dict(leg_clock=(0.3, 0.3), thigh=(-0.2, 0.1))
     assert _step([HS, ST], contact=(True, True), foot_ahead=(0.1, -0.1), **kw)[0] == WA
-    # contact with the foot behind the CoM does not end the swing
+    # contact with the foot behind the CoM does not end the swing ...
     assert _step([HS, ST], contact=(True, True), foot_ahead=(-0.05, -0.1), **kw)[0] == HS
+    # ... until max_swing has passed: then any contact is a heel strike
+    assert _step([HS, ST], contact=(True, True), foot_ahead=(-0.05, -0.1), leg_clock=(0.61, 0.3),
+                 thigh=(-0.2, 0.1))[0] == WA
     assert _step([LS, ST], contact=(True, True), foot_ahead=(-0.05, -0.1), leg_clock=(0.2, 0.3),
                  thigh=(0.0, 0.1))[0] == LS
     # a leg-swing foot landing ahead ends the swing directly

@@ -45,13 +45,14 @@ class WalkingPhases(nn.Module):
         ``lock_margin`` of its target, or when the Active Hip Swing pattern has ended;
       * leg swing / heel strike -> weight acceptance: foot contact after ``min_swing`` s with the
         foot at least ``landing_offset`` m ahead of the centre of mass (a scuffing toe behind the
-        body does not end the swing).
+        body does not end the swing), or any contact once ``max_swing`` s have passed.
     """
 
     def __init__(self, propel_angle: float, max_propulsion: float, min_swing: float,
-                 lock_margin: float, landing_offset: float, swing_duration: float):
+                 lock_margin: float, landing_offset: float, max_swing: float,
+                 swing_duration: float):
         super().__init__()
-        self.landing_offset = landing_offset
+        self.landing_offset, self.max_swing = landing_offset, max_swing
         self.propel_angle, self.max_propulsion = propel_angle, max_propulsion
         self.min_swing, self.lock_margin, self.swing_duration = min_swing, lock_margin, swing_duration
 
@@ -70,7 +71,8 @@ class WalkingPhases(nn.Module):
         swung = leg_clock > self.min_swing  # time since lift-off, across leg swing and heel strike
         ls_to_hs = (phase == LEG_SWING) & swung & ((thigh < swing_target + self.lock_margin)
                                                    | (phase_time > self.swing_duration))
-        landed = in_swing(phase) & swung & contact & (foot_ahead > self.landing_offset)
+        landed = in_swing(phase) & swung & contact & ((foot_ahead > self.landing_offset)
+                                                      | (leg_clock > self.max_swing))
         new[wa_to_st] = STABILIZATION
         new[st_to_pr] = PROPULSION
         new[pr_to_ls] = LEG_SWING

@@ -15,6 +15,7 @@ phases:
   min_swing: 0.15            # s before a swing leg may strike the ground
   lock_margin: 0.05          # rad before the swing target at which heel strike (Lock Hip) begins
   landing_offset: 0.0        # m; ground contact is a heel strike only with the foot this far ahead of the CoM
+  max_swing: 0.6             # s; ... or after this long in the air (no endless wait on a foot behind the body)
 
 motor_patterns:
   # [T_a1, T_a2, A_a, T_h1, T_h2, A_h]: Leg Propel (ankle) and Active Hip Swing (hip).
