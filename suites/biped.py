@@ -31,19 +31,23 @@ STANDING_POSE = {"knee": 0.10, "ankle_y": -0.05, "hip_y": -0.05}
 SUITE = containers.TaggedTasks()
 
 
+# The rough patch sits this far below the floor: where the terrain is flat the floor alone
+# carries the feet (so flat ground feels the same in ``walk`` and ``rough``), structures rise
+# through it.
+PATCH_DEPTH = 0.003
+
+
 def get_model_and_assets(rough: bool = False):
     """The MJCF string and its (empty) asset dict, as dm_control suites return them.
 
-    ``rough`` swaps the flat floor for the heightfield patch. This is decided at compile time:
-    MuJoCo ignores collision filters changed on a compiled model.
+    ``rough`` makes the heightfield patch collide, just below the floor. This is decided at
+    compile time: MuJoCo ignores collision filters changed on a compiled model.
     """
     with open(_XML) as f:
         xml = f.read()
     if rough:
         xml = xml.replace('pos="14 0 -10" material="terrain"\n          contype="0" conaffinity="0"',
-                          'pos="14 0 0" material="terrain" contype="1" conaffinity="2"')
-        xml = xml.replace('material="grid" contype="1" conaffinity="2"',
-                          'material="grid" contype="0" conaffinity="0" rgba="0 0 0 0"')
+                          f'pos="14 0 {-PATCH_DEPTH}" material="terrain" contype="1" conaffinity="2"')
     return xml, {}
 
 
@@ -115,11 +119,12 @@ class Physics(mujoco.Physics):
 
 
 def set_terrain(physics: Physics, heights: np.ndarray) -> None:
-    """Writes ``heights`` (metres, [nrow, ncol]) into the ground patch of a ``rough`` model."""
+    """Writes ``heights`` (metres above the floor, [nrow, ncol]) into the ground patch."""
     model = physics.model
-    top = max(float(heights.max()), 1e-4)
+    field = np.where(heights > 0, heights + PATCH_DEPTH, 0.0)  # flat cells stay under the floor
+    top = max(float(field.max()), 1e-4)
     model.hfield_size[0][2] = top
-    model.hfield_data[:] = (heights / top).ravel()
+    model.hfield_data[:] = (field / top).ravel()
     if physics._contexts:  # a renderer already exists: upload the new heights (never create one)
         with physics.contexts.gl.make_current() as ctx:
             ctx.call(mjbindings.mjlib.mjr_uploadHField, model.ptr, physics.contexts.mujoco.ptr, 0)

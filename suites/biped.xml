@@ -60,7 +60,7 @@
   <worldbody>
     <light name="sun" pos="0 0 6" dir="0 0 -1" directional="true"/>
     <geom name="floor" type="plane" size="60 10 0.1" material="grid" contype="1" conaffinity="2"/>
-    <!-- The rough model (suites.biped.get_model_and_assets) raises this patch and removes the floor. -->
+    <!-- The rough model (suites.biped.get_model_and_assets) lifts this patch to just under the floor. -->
     <geom name="terrain" type="hfield" hfield="terrain" pos="14 0 -10" material="terrain"
           contype="0" conaffinity="0"/>
 

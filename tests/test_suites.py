@@ -131,16 +131,18 @@ def test_model_hfield_matches_terrain(seed, max_height):
     env.reset()
     model, data = env.physics.model.ptr, env.physics.data.ptr
     nrow, ncol = model.hfield_nrow[0], model.hfield_ncol[0]
-    actual = model.hfield_data.reshape(nrow, ncol) * model.hfield_size[0][2]
+    # Surface above the floor: the patch sits PATCH_DEPTH under it, flat cells stay below.
+    patch_z = model.geom_pos[model.geom("terrain").id][2]
+    actual = np.maximum(model.hfield_data.reshape(nrow, ncol) * model.hfield_size[0][2] + patch_z, 0.0)
     heights = env.task.heights
     np.testing.assert_allclose(actual, heights, rtol=1e-6, atol=1e-7)
     assert actual.max() <= max_height + 1e-7
     x = _grid_x(model)
     assert np.all(actual[:, x < env.task.flat_length] == 0.0)
     assert actual[:, x > env.task.flat_length].max() > 0.0
-    # The patch collides instead of the floor, and MuJoCo sees the same heights (rows along y).
-    assert model.geom_contype[model.geom("terrain").id] and not model.geom_contype[model.geom("floor").id]
-    assert model.geom_pos[model.geom("terrain").id][2] == 0.0
+    # The patch collides just under the floor, and MuJoCo sees the same heights (rows along y).
+    assert model.geom_contype[model.geom("terrain").id] and model.geom_contype[model.geom("floor").id]
+    assert patch_z == -biped.PATCH_DEPTH
     i, j = np.unravel_index(np.argmax(heights), heights.shape)
     y = np.linspace(-model.hfield_size[0][1], model.hfield_size[0][1], nrow)[i]
     geom = np.zeros(1, np.int32)

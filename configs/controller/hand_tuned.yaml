@@ -1,4 +1,6 @@
 # B4LC, hand-tuned: the paper's "non-optimized" baseline. Units: s, rad, N, N m, m/s.
+# Motor patterns set by hand; reflex gains refined by a coarse batched PSO search within ±40 %
+# of hand-set values (the procedure of scripts/tune_reflexes.py: 12 particles x 2 seeds x 12 s).
 # Sign conventions are those of suites/biped.xml (hip_y > 0 extension, ankle_y > 0 plantar-flexion).
 control_timestep: 0.002      # s; must equal the env's control_timestep
 v_ref: 1.2                   # m/s, reference walking speed (paper Section VI-A)
@@ -27,8 +29,8 @@ motor_patterns:
   ahs_max_torque: 300.0      # N m (the hip_y limit)
 
 posture:                     # trunk pitch / roll / yaw through the supporting hip(s)
-  pitch_ref: 0.05
-  kp_pitch: 1000.0
+  pitch_ref: 0.0659
+  kp_pitch: 892.9
   kd_pitch: 100.0
   kp_roll: 1500.0
   kd_roll: 150.0
@@ -36,42 +38,42 @@ posture:                     # trunk pitch / roll / yaw through the supporting h
   kd_yaw: 30.0
 
 foot_placement:              # swing leg: theta = theta0 + c_d d + c_v v (sagittal); XcoM-based (lateral)
-  theta0: 0.2
+  theta0: 0.129
   c_d: 0.0
-  c_v: 0.2
-  kp: 400.0                  # Lock Hip gains
-  kd: 30.0
+  c_v: 0.254
+  kp: 272.3                  # Lock Hip gains
+  kd: 36.8
   clearance_angle: 0.0       # rad thigh flexion the swing leg reaches at least (0: off)
-  kp_swing: 150.0            # soft guidance towards the target while Active Hip Swing drives
-  kd_swing: 15.0
-  lat_offset: 0.05           # m; lateral placement: swing foot at XcoM + side * lat_offset
+  kp_swing: 114.8            # soft guidance towards the target while Active Hip Swing drives
+  kd_swing: 14.5
+  lat_offset: 0.092          # m; lateral placement: swing foot at XcoM + side * lat_offset
   lat_c_v: 0.0               # extra lateral velocity gain (m per m/s) beyond the XcoM's 1/w0
-  kp_lat: 400.0              # N m per m of lateral foot error
-  kd_lat: 40.0
+  kp_lat: 312.4              # N m per m of lateral foot error
+  kd_lat: 44.1
   kp_yaw: 100.0
   kd_yaw: 10.0
 
 knee:
-  acceptance_angle: 0.15     # knee yields a little in weight acceptance
+  acceptance_angle: 0.116    # knee yields a little in weight acceptance
   stance_angle: 0.08         # knee locking in stabilization
-  kp_stance: 600.0
+  kp_stance: 630.3
   kd_stance: 40.0
   propel_angle: 0.40
   kp_propel: 80.0
-  swing_angle: 1.0           # flexion for foot clearance, then extension before landing
-  kp_swing: 120.0
+  swing_angle: 0.968         # flexion for foot clearance, then extension before landing
+  kp_swing: 157.9
   kd_swing: 8.0
   extend_after: 0.25         # s after lift-off the knee starts extending ...
   extend_ramp: 0.12          # ... over this time, to
   landing_angle: 0.05        # (knee extension reflex before landing)
-  kp_extend: 300.0
+  kp_extend: 337.2
   kd_extend: 20.0
 
 ankle:
-  swing_foot_pitch: -0.10    # rad world foot pitch in swing (toe up for heel strike)
+  swing_foot_pitch: -0.0666  # rad world foot pitch in swing (toe up for heel strike)
   kp_swing: 80.0
   kd_swing: 4.0
-  kp_stance: 300.0           # stance ankle stiffness: the CoP rolls heel to toe
+  kp_stance: 321.6           # stance ankle stiffness: the CoP rolls heel to toe
   kd_stance: 20.0
   kp_roll: 40.0
   kd_roll: 2.0
@@ -84,8 +86,8 @@ ankle:
 
 cfv:
   kind: pi                   # pi | off | path to a learned CFV checkpoint
-  kp: 100.0
-  ki: 50.0
+  kp: 115.3
+  ki: 54.0
   max_torque: 60.0
   update_period: 0.025       # s; a new CFV action every 25 ms, held in between (paper IV-C)
 
