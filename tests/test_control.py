@@ -191,8 +191,9 @@ def test_stabilization_to_propulsion():
     # thigh far behind while the other leg prepares its heel strike
     assert _step([ST, HS], contact=(True, False), thigh=(0.3, -0.2))[0] == PR
     assert _step([ST, HS], contact=(True, False), thigh=(0.2, -0.2))[0] == ST
-    # ... but not while the other leg is still in leg swing
-    assert _step([ST, LS], contact=(True, False), thigh=(0.3, 0.0))[0] == ST
+    # ... or still in leg swing (push-off in late single support), but not before the angle
+    assert _step([ST, LS], contact=(True, False), thigh=(0.3, 0.0))[0] == PR
+    assert _step([ST, LS], contact=(True, False), thigh=(0.2, 0.0))[0] == ST
 
 
 def test_propulsion_to_leg_swing_on_lift_off_while_other_supports():
@@ -435,7 +436,8 @@ def test_per_robot_motor_params(pol, batch4):
     keep = [0, 1, 3]
     assert torch.equal(out["action"][keep], base["action"][keep])
     lp, lp0 = out["b4lc", "torque", "leg_propel"][2, 0], base["b4lc", "torque", "leg_propel"][2, 0]
-    assert lp0 > 0 and lp.item() == pytest.approx(2 * lp0.item(), rel=1e-5)
+    a_default = float(pol.motor_patterns.params[2])  # the preset's A_a
+    assert lp0 > 0 and lp.item() == pytest.approx(lp0.item() / a_default, rel=1e-5)
 
 
 # -- Closed loop in the env ------------------------------------------------------------------------

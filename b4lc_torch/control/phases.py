@@ -38,7 +38,8 @@ class WalkingPhases(nn.Module):
     Transitions:
       * weight acceptance -> stabilization: the other leg has left the ground (leg swing);
       * stabilization -> propulsion: the other leg has struck the ground (double support), or the
-        thigh is ``propel_angle`` behind the body while the other leg prepares its heel strike;
+        thigh is ``propel_angle`` behind the body while the other leg swings (push-off starts in
+        late single support, so Leg Propel acts before and through the double support);
       * propulsion -> leg swing: the foot leaves the ground, or after ``max_propulsion`` s while
         the other leg supports the body;
       * leg swing -> heel strike: after ``min_swing`` s once the thigh is within
@@ -65,7 +66,7 @@ class WalkingPhases(nn.Module):
         new = phase.clone()
         wa_to_st = (phase == WEIGHT_ACCEPTANCE) & (other == LEG_SWING)
         st_to_pr = (phase == STABILIZATION) & ((other == WEIGHT_ACCEPTANCE)
-                                               | ((thigh > self.propel_angle) & (other == HEEL_STRIKE)))
+                                               | ((thigh > self.propel_angle) & in_swing(other)))
         pr_to_ls = (phase == PROPULSION) & (~contact | (phase_time > self.max_propulsion)) \
             & in_stance(other)
         swung = leg_clock > self.min_swing  # time since lift-off, across leg swing and heel strike

@@ -22,7 +22,7 @@ phases:
 motor_patterns:
   # [T_a1, T_a2, A_a, T_h1, T_h2, A_h]: Leg Propel (ankle) and Active Hip Swing (hip).
   # T1, T2 are fractions of the constant T3; A is a fraction of max_torque (bounds: Eq. (4)).
-  params: [0.3, 0.7, 0.5, 0.2, 0.5, 0.2]
+  params: [0.3, 0.7, 0.15, 0.2, 0.5, 0.2]
   lp_duration: 0.25          # T3 of Leg Propel, s
   ahs_duration: 0.35         # T3 of Active Hip Swing, s
   lp_max_torque: 200.0       # N m (the ankle_y limit)
