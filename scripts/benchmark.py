@@ -10,7 +10,7 @@ fallen robots keep being simulated (a reset would time resets, not steps).
     (a) mujoco.rollout.Rollout(nthread=...)  batch of 32, 1 thread and all cores: the ceiling
     (b) make_env(task, num_envs=N)           env.step + step_mdp, as a training loop does
     (c) DMControlWrapper(suites.load(...))   one robot, stepped serially
-    (d) env + controller in the loop         hook, see bench_policy (skipped without b4lc_torch.control)
+    (d) env + controller in the loop         bench_policy: the hand-tuned B4LC (--no-policy skips it)
 
 Usage:  python scripts/benchmark.py --steps 64000 --sizes 1 8 32 --task walk --output bench.json
 """
@@ -214,19 +214,9 @@ def main():
         rows.append(bench_rollout(args.task, args.steps, args.threads, args.seed, args.repeats))
     rows += [bench_env(args.task, n, args.steps, args.seed, args.repeats) for n in args.sizes]
     rows.append(bench_dmcontrol(args.task, args.steps, args.seed, args.repeats))
-    notes = []
     if not args.no_policy:
-        try:
-            import b4lc_torch.control  # noqa: F401
-        except Exception as e:  # not there yet (or broken): the row is skipped, not the run
-            notes.append(f"(d) skipped: b4lc_torch.control not importable ({e!r})")
-        else:
-            n = max(args.sizes)
-            try:
-                rows.append(bench_policy(b4lc_factory, args.task, n, args.steps, args.seed,
-                                         args.repeats))
-            except Exception as e:
-                notes.append(f"(d) skipped: the B4LC policy failed ({e!r})")
+        rows.append(bench_policy(b4lc_factory, args.task, max(args.sizes), args.steps, args.seed,
+                                 args.repeats))
 
     a_all = rows[1 if args.threads > 1 else 0]["physics_steps_per_s"]
     b_big = next(r["physics_steps_per_s"] for r in rows
@@ -237,13 +227,11 @@ def main():
     print(markdown(rows, a_all))
     for k, v in ratios.items():
         print(f"{k}: {v:.2f}")
-    for note in notes:
-        print(note)
     print("Fallen robots at the end of each row:", ", ".join(
         f"{r['config']} N={r['N']}: {r['fallen']}" for r in rows))
     if args.output:
         with open(args.output, "w") as f:
-            json.dump({"args": vars(args), "rows": rows, "ratios": ratios, "notes": notes}, f,
+            json.dump({"args": vars(args), "rows": rows, "ratios": ratios}, f,
                       indent=2)
 
 

@@ -110,7 +110,8 @@ class B4LC(TensorDictModuleBase):
             return c_ * v[..., 0] + s_ * v[..., 1], -s_ * v[..., 0] + c_ * v[..., 1]
 
         feet_f, feet_l = heading(feet)                       # [B, 2]
-        (com_f, com_l), (vel_f, vel_l) = heading(com), heading(com_vel)
+        com_f, _ = heading(com)
+        vel_f, vel_l = heading(com_vel)
         xcom_f, xcom_l = heading(xcom)
         load = td.get("foot_force").view(B, 2, 2).sum(-1)
         contact = load > self.contact_force
@@ -124,7 +125,7 @@ class B4LC(TensorDictModuleBase):
         support = P.in_stance(phase).float()
         n_support = support.sum(-1, keepdim=True)
         lead = torch.where(n_support > 0, support / n_support.clamp_min(1), torch.full_like(support, 0.5))
-        foot_f, foot_l = (lead * feet_f).sum(-1, keepdim=True), (lead * feet_l).sum(-1, keepdim=True)
+        foot_f = (lead * feet_f).sum(-1, keepdim=True)
         fp = c["foot_placement"]
         swing_target = R.foot_placement_target(fp["theta0"], fp["c_d"], fp["c_v"], com_f[:, None] - foot_f,
                                                vel_f[:, None])  # [B, 1]
