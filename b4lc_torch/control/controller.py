@@ -127,7 +127,12 @@ class B4LC(TensorDictModuleBase):
         lead = torch.where(n_support > 0, support / n_support.clamp_min(1), torch.full_like(support, 0.5))
         foot_f = (lead * feet_f).sum(-1, keepdim=True)
         fp = c["foot_placement"]
-        swing_target = R.foot_placement_target(fp["theta0"], fp["c_d"], fp["c_v"], com_f[:, None] - foot_f,
+        # Long first steps: theta0 ramps from its start value to the cyclic one over ``ramp_time``
+        # of cyclic walking (the short steps of fast walking would topple a slow robot).
+        cyclic = (s["mode"] == M.CYCLIC_WALKING).float()
+        ramp = 1.0 - cyclic * (s["mode_time"] / fp["ramp_time"]).clamp(0, 1)
+        theta0 = fp["theta0"] + (fp["start_theta0"] - fp["theta0"]) * ramp
+        swing_target = R.foot_placement_target(theta0, fp["c_d"], fp["c_v"], com_f[:, None] - foot_f,
                                                vel_f[:, None])  # [B, 1]
 
         # -- locomotion modes, SPGs and walking phases --------------------------------------

@@ -38,7 +38,9 @@ posture:                     # trunk pitch / roll / yaw through the supporting h
   kd_yaw: 30.0
 
 foot_placement:              # swing leg: theta = theta0 + c_d d + c_v v (sagittal); XcoM-based (lateral)
-  theta0: 0.129
+  theta0: 0.07               # cyclic walking ...
+  start_theta0: 0.2          # ... reached from this value (initiation, first steps)
+  ramp_time: 2.0             # s of cyclic walking
   c_d: 0.0
   c_v: 0.254
   kp: 272.3                  # Lock Hip gains
