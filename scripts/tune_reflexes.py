@@ -19,12 +19,11 @@ import sys
 import time
 
 import torch
-from torchrl.envs import TransformedEnv
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from b4lc_torch.control import B4LC, load_config  # noqa: E402
 from b4lc_torch.control.presets import make_cfv  # noqa: E402
-from b4lc_torch.envs import make_env  # noqa: E402
+from b4lc_torch.evaluation import run_episodes  # noqa: E402
 from b4lc_torch.fitness import episode_mask, walking_steps, fell  # noqa: E402
 from b4lc_torch.optim import ParticleSwarm, make_inertia  # noqa: E402
 
@@ -49,12 +48,8 @@ def evaluate(base: dict, gains: torch.Tensor, seeds: int, seconds: float, seed: 
         section, name = key.split(".")
         cfg[section][name] = gains[:, j].repeat_interleave(seeds).float()[:, None]
     policy = B4LC(cfg, make_cfv(cfg))
-    env = TransformedEnv(make_env("walk", num_envs=len(gains) * seeds, seed=seed, step_limit=30,
-                                  time_limit=seconds), policy.make_primer())
-    with torch.no_grad():
-        td = env.rollout(round(seconds / policy.dt), policy, break_when_all_done=True,
-                         auto_reset=False, tensordict=env.reset())
-    env.close()
+    td = run_episodes(policy, "walk", episodes=len(gains) * seeds, seed=seed, steps=30,
+                      time_limit=seconds)
     mask = episode_mask(td)
     last = mask.long().cumsum(1).argmax(1)
     x = td["next", "com"][..., 0]
