@@ -1,7 +1,9 @@
 """Batched evaluation episodes of a B4LC controller and their Table I summary.
 
-``run_episodes`` runs ``episodes`` robots as one batched env (robot i seeded ``seed + i``) until
-every robot has ended its first episode (a fall, ``steps`` walking steps, or the time limit);
+``rollout_batch`` runs one episode of each robot of a batched env (robot i seeded ``seed + i``)
+until every robot has ended it (a fall, ``steps`` walking steps, or the time limit): evaluation,
+the PSO problem and the EM-RL episodes all roll out through it. ``run_episodes`` does so for a
+preset;
 ``summarise`` turns the rollout into per-episode rows and their means with the metrics of
 :mod:`b4lc_torch.fitness`.
 """
@@ -13,14 +15,13 @@ from pathlib import Path
 
 import torch
 from tensordict import TensorDictBase
-from torchrl.envs import TransformedEnv
 
 from b4lc_torch import fitness as F
 from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control.presets import load_controller
 from b4lc_torch.envs import make_env
 
-__all__ = ["EPISODE_KEYS", "SUMMARY_KEYS", "actuator_limits", "run_episodes", "summarise",
+__all__ = ["EPISODE_KEYS", "SUMMARY_KEYS", "actuator_limits", "rollout_batch", "run_episodes", "summarise",
            "format_table"]
 
 EPISODE_KEYS = ("seed", "steps", "fell", "mean_speed", "velocity_deviation_pct",
@@ -42,52 +43,68 @@ def actuator_limits() -> tuple[torch.Tensor, torch.Tensor]:
     return r[:, 0].clone(), r[:, 1].clone()
 
 
+def rollout_batch(policy: B4LC, task: str = "walk", num_envs: int = 1, seed: int = 0, *,
+                  time_limit: float = 40.0, max_steps: int | None = None,
+                  inputs: dict | None = None, **env_kwargs) -> TensorDictBase:
+    """One episode of each of ``num_envs`` robots (robot i seeded ``seed + i``), batched: the
+    ``[B, T]`` tensordict of ``policy`` then ``env.step``, until every robot is done.
+
+    The robots run in one :func:`~b4lc_torch.envs.make_env` env (``env_kwargs``: ``step_limit``,
+    ``max_height``...); a robot whose episode has ended is frozen by the env until all are done (or ``max_steps`` control steps, default
+    ``ceil(time_limit / dt) + 1``). ``inputs`` are extra root entries that every step carries,
+    e.g. ``{("b4lc", "motor_params"): params}`` (one PSO particle per robot).
+    """
+    dt = policy.dt
+    env = make_env(task, num_envs=int(num_envs), seed=int(seed), control_timestep=dt,
+                   time_limit=float(time_limit), **env_kwargs)
+    max_steps = math.ceil(time_limit / dt - 1e-9) + 1 if max_steps is None else int(max_steps)
+    rows = []
+    try:
+        with torch.no_grad():
+            # One episode per robot and no auto-reset: the zero (standing) controller state is
+            # set here once, which is what the policy's primer would do at each reset.
+            td = env.reset().update(policy.state_spec(env.batch_size).zero())
+            for key, value in (inputs or {}).items():
+                td.set(key, value)
+            for _ in range(max_steps):
+                td = env.step(policy(td))
+                rows.append(td)
+                if bool(td.get(("next", "done")).all()):
+                    break
+                # The next root: the env's observations and the policy's next state; the inputs
+                # are carried over. (A structure-only clone: the stored row stays as it was.)
+                td = td.get("next").clone(recurse=False)
+                del td["reward"]
+                for key, value in (inputs or {}).items():
+                    td.set(key, value)
+    finally:
+        env.close()
+    return torch.stack(rows, dim=1)
+
+
 def run_episodes(controller: B4LC | str | Path = "hand_tuned", task: str = "walk", episodes: int = 10,
                  seed: int = 0, steps: int | None = 30, time_limit: float = 40.0,
                  max_height: float | None = None, cfv: str | None = None,
                  max_steps: int | None = None, **env_kwargs) -> TensorDictBase:
     """Roll out ``episodes`` robots (robot i seeded ``seed + i``) with ``controller`` (a
     :class:`B4LC`, or a preset name / YAML path loaded with ``cfv``) and return the ``[B, T]``
-    rollout tensordict.
+    rollout tensordict of :func:`rollout_batch`.
 
-    The env ends an episode at a fall, at ``steps`` walking steps (``step_limit``; ``None``: no
-    limit) or after ``time_limit`` s; the rollout stops once every robot has ended its first
-    episode (or after ``max_steps`` control steps, default ``ceil(time_limit / dt) + 1``). Rows
-    after a robot's first ``done`` (it auto-resets) are masked by :func:`fitness.episode_mask`.
-    ``max_height`` (rough only) is the terrain height; further ``env_kwargs`` go to ``make_env``.
+    An episode ends at a fall, at ``steps`` walking steps (``step_limit``; ``None``: no limit)
+    or after ``time_limit`` s. ``max_height`` (rough only) is the terrain height; further
+    ``env_kwargs`` go to ``make_env``.
     """
     if not isinstance(controller, B4LC):
         controller = load_controller(controller, cfv=cfv)
     if task not in ("walk", "rough"):
         raise ValueError(f"task must be 'walk' or 'rough', got {task!r}")
-    dt = controller.dt
     kwargs = dict(env_kwargs)
     if task == "rough" and max_height is not None:
         kwargs["max_height"] = max_height
     if steps is not None:
         kwargs["step_limit"] = int(steps)
-    base = make_env(task, num_envs=int(episodes), seed=int(seed), control_timestep=dt,
-                    time_limit=float(time_limit), **kwargs)
-    env = TransformedEnv(base, controller.make_primer())
-    max_steps = math.ceil(time_limit / dt - 1e-9) + 1 if max_steps is None else int(max_steps)
-    rows = []
-    try:
-        with torch.no_grad():
-            td = env.reset()
-            ended = torch.zeros(int(episodes), dtype=torch.bool)
-            for i in range(max_steps):
-                td = controller(td)
-                if i == max_steps - 1:
-                    rows.append(env.step(td))
-                    break
-                out, td = env.step_and_maybe_reset(td)
-                rows.append(out)
-                ended |= out.get(("next", "done")).reshape(-1)
-                if bool(ended.all()):
-                    break
-    finally:
-        env.close()
-    return torch.stack(rows, dim=1)
+    return rollout_batch(controller, task, episodes, seed, time_limit=time_limit, max_steps=max_steps,
+                         **kwargs)
 
 
 def _value(x: torch.Tensor) -> float | None:

@@ -10,6 +10,7 @@ resume: false                             # continue from <run_dir>/checkpoint.p
 overwrite: false                          # allow starting over in a run_dir that already holds a checkpoint
 logger: auto                              # TorchRL logger mirror: auto (tensorboard if importable, else csv) | tensorboard | csv | none
 progress: true                            # tqdm progress bar
+compile: true                             # torch.compile the controller (~20x faster control steps, ~30 s to compile)
 
 hydra:
   run:

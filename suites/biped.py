@@ -23,6 +23,7 @@ from suites import readings, terrain
 _XML = os.path.join(os.path.dirname(__file__), "biped.xml")
 
 DEFAULT_CONTROL_TIMESTEP = 0.002
+DEFAULT_PHYSICS_TIMESTEP = 0.001  # biped.xml's; 2 ms also walks, 1 ms is the most robust
 DEFAULT_TIME_LIMIT = 30.0
 V_REF = 1.2  # m/s, paper Section VI-A
 # Standing pose: slight knee flexion, ankle compensates so the sole stays flat.
@@ -236,23 +237,29 @@ def _sole_bottom(model, data, leg: str) -> float:
     return float((data.geom_xpos[g] + corners @ data.geom_xmat[g].reshape(3, 3).T)[:, 2].min())
 
 
-def _environment(task: Biped, time_limit, environment_kwargs) -> control.Environment:
+def _environment(task: Biped, time_limit, environment_kwargs,
+                 physics_timestep: float) -> control.Environment:
+    if not 0 < physics_timestep <= 0.002:
+        raise ValueError(f"physics_timestep must be in (0, 0.002] s, got {physics_timestep}")
     physics = Physics.from_xml_string(*get_model_and_assets(rough=task.rough))
+    physics.model.opt.timestep = physics_timestep
     kwargs = {"control_timestep": DEFAULT_CONTROL_TIMESTEP, **(environment_kwargs or {})}
     return control.Environment(physics, task, time_limit=time_limit, **kwargs)
 
 
 @SUITE.add("benchmarking")
-def walk(time_limit=DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None, **task_kwargs):
+def walk(time_limit=DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None,
+         physics_timestep=DEFAULT_PHYSICS_TIMESTEP, **task_kwargs):
     """Walk on flat ground at V_ref = 1.2 m/s, starting from standing."""
     if (task_kwargs.get("max_height") or 0) > 0:
         raise ValueError("biped 'walk' is flat ground: use the 'rough' task for max_height > 0")
-    return _environment(Biped(random=random, **task_kwargs), time_limit, environment_kwargs)
+    return _environment(Biped(random=random, **task_kwargs), time_limit, environment_kwargs,
+                        physics_timestep)
 
 
 @SUITE.add("benchmarking")
 def rough(time_limit=DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None, max_height=0.04,
-          **task_kwargs):
+          physics_timestep=DEFAULT_PHYSICS_TIMESTEP, **task_kwargs):
     """Flat for the first ``flat_length`` m (~5 steps), then structures up to ``max_height`` m."""
     task = Biped(max_height=max_height, rough=True, random=random, **task_kwargs)
-    return _environment(task, time_limit, environment_kwargs)
+    return _environment(task, time_limit, environment_kwargs, physics_timestep)

@@ -171,7 +171,8 @@ def test_same_seed_bit_identical():
 
 
 def test_matches_suite_env():
-    """The batched env steps each robot exactly like ``suites.load`` does (same seed, actions)."""
+    """The batched env steps each robot like ``suites.load`` does (same seed, actions); only the
+    solver's warm start differs (rounding-level differences)."""
     env = make_env("walk", num_envs=2, seed=4)
     suite_env = suites.load("biped", "walk", task_kwargs={"random": 5})  # robot 1: seed + 1
     td, ts = env.reset(), suite_env.reset()
@@ -180,22 +181,32 @@ def test_matches_suite_env():
         action = 10.0 * (2 * torch.rand(2, 21, generator=gen) - 1)
         nxt, td = step(env, td, action)
         ts = suite_env.step(action[1].double().numpy())
-    np.testing.assert_array_equal(env.physics[1].data.qpos, suite_env.physics.data.qpos)
+    np.testing.assert_allclose(env.physics[1].data.qpos, suite_env.physics.data.qpos, rtol=0, atol=1e-9)
     for key in ("joint_pos", "joint_vel", "pelvis_pos", "pelvis_rpy", "time"):
         np.testing.assert_allclose(nxt[key][1].numpy(), ts.observation[key], rtol=1e-5, atol=1e-6)
     env.close()
 
 
-def test_sensor_readings_match_suite_env():
+def test_sensor_readings_lag_one_physics_step():
+    """Sensor readings describe the state one physics step (1 ms) before the step's end: at 2 ms
+    control they equal a 1 ms suite env's readings after 2k - 1 physics steps. (Contact forces
+    are acceleration-stage sensors, which dm_control reports one physics step late as well: they
+    match its reading after 2k steps.)"""
     env = make_env("walk", num_envs=1, seed=4)
-    suite_env = suites.load("biped", "walk", task_kwargs={"random": 4})
+    suite_env = suites.load("biped", "walk", task_kwargs={"random": 4},
+                            environment_kwargs={"control_timestep": 0.001})
     td, _ = env.reset(), suite_env.reset()
     for _ in range(30):
         nxt, td = step(env, td, torch.full((1, 21), 5.0))
         ts = suite_env.step(np.full(21, 5.0))
+        lagged = dict(ts.observation)
+        ts = suite_env.step(np.full(21, 5.0))
     for key in ("com", "com_vel", "foot_pos", "torso_rpy", "pelvis_angvel"):
-        np.testing.assert_allclose(nxt[key][0].numpy(), ts.observation[key], rtol=1e-4, atol=1e-5,
+        np.testing.assert_allclose(nxt[key][0].numpy(), lagged[key], rtol=1e-4, atol=1e-4,
                                    err_msg=key)
+    np.testing.assert_allclose(nxt["foot_force"][0].numpy(), ts.observation["foot_force"], rtol=1e-3)
+    np.testing.assert_allclose(nxt["joint_pos"][0].numpy(), ts.observation["joint_pos"], rtol=1e-5,
+                               atol=1e-6)
     env.close()
 
 

@@ -15,6 +15,7 @@ import torch
 import yaml
 from hydra import compose, initialize_config_dir
 
+from b4lc_torch import evaluation
 from b4lc_torch.checkpoints import CheckpointError, CFVSlot, load_cfv_checkpoint, load_checkpoint
 from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control.presets import load_config
@@ -246,8 +247,7 @@ def no_simulation(monkeypatch):
     def forbidden(*args, **kwargs):
         raise AssertionError("simulation started despite a bad config")
 
-    monkeypatch.setattr(pso_mod, "make_env", forbidden)
-    monkeypatch.setattr(emrl_mod, "make_env", forbidden)
+    monkeypatch.setattr(evaluation, "make_env", forbidden)
 
 
 @pytest.mark.parametrize("overrides, key", [

@@ -34,8 +34,8 @@ STATE = {
 }
 OBS_KEYS = ("joint_pos", "joint_vel", "pelvis_rpy", "pelvis_angvel", "com", "com_vel", "xcom",
             "foot_pos", "foot_vel", "foot_force")
-UNITS = ("leg_propel", "active_hip_swing", "lock_hip", "cfv", "posture", "foot_placement",
-         "knee", "ankle", "holds")
+UNITS = ("leg_propel", "active_hip_swing", "lock_hip", "cfv", "initiation_push", "posture",
+         "foot_placement", "knee", "ankle", "holds")
 
 
 class B4LC(TensorDictModuleBase):
@@ -54,9 +54,13 @@ class B4LC(TensorDictModuleBase):
     Values of the preset that ``forward`` reads (sections posture, foot_placement, knee, ankle,
     cfv, xcom) may also be ``[B, 1]`` tensors: one value per robot, e.g. to search reflex gains in
     one batched env (``scripts/tune_reflexes.py``).
+
+    ``compile=True`` runs :meth:`control_step` through ``torch.compile``: the ~300 small tensor
+    operations of one step become a few fused CPU kernels (about 20x faster for 32 robots, after
+    a one-off compilation of about 30 s per batch size; needs a C++ compiler).
     """
 
-    def __init__(self, config: dict, cfv: nn.Module | None = None):
+    def __init__(self, config: dict, cfv: nn.Module | None = None, compile: bool = False):
         super().__init__()
         self.config = config
         self.dt = float(config["control_timestep"])
@@ -73,6 +77,7 @@ class B4LC(TensorDictModuleBase):
         self.out_keys = (["action"] + [("next", "b4lc", k) for k in STATE]
                          + [("b4lc", "delta_xcom"), ("b4lc", "lock_hip_torque")]
                          + [("b4lc", g, u) for g in ("torque", "activity") for u in UNITS])
+        self._step = torch.compile(self.control_step, dynamic=False) if compile else self.control_step
 
     # -- recurrent state ----------------------------------------------------------------------
 
@@ -91,6 +96,10 @@ class B4LC(TensorDictModuleBase):
     # -- control step -------------------------------------------------------------------------
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
+        return self._step(td)
+
+    def control_step(self, td: TensorDictBase) -> TensorDictBase:
+        """One control step of every robot in ``td`` (what ``forward`` runs, compiled or not)."""
         c, dt = self.config, self.dt
         s = {k: td.get(("b4lc", k)) for k in STATE}
         B = td.batch_size[0]
@@ -241,9 +250,14 @@ class B4LC(TensorDictModuleBase):
             cfv_clock = torch.where(due, torch.zeros_like(cfv_clock), cfv_clock)
         on_ground = (contact | stance | pr).float() * walking
         ground_share = on_ground / on_ground.sum(-1, keepdim=True).clamp_min(1)
-        tau_cfv = cfv_hold * ground_share
+        # CFV regulates the speed of cyclic walking. Walking initiation has its own push: ankle
+        # dorsi-flexion moves the centre of pressure behind the CoM so that the body falls forward
+        # into the first step (the tibialis anterior burst of human gait initiation).
+        cyclic_now = (mode == M.CYCLIC_WALKING).float()
+        tau_cfv = cfv_hold * ground_share * cyclic_now
+        tau_push = an["initiation_torque"] * ground_share * (mode == M.INITIATION).float()
 
-        ankle_y = ankle_y + tau_lp + tau_cfv
+        ankle_y = ankle_y + tau_lp + tau_cfv + tau_push
         legs = torch.stack([hips[..., 0] + balance_x, hips[..., 1], hips[..., 2], tau_knee, ankle_y, ankle_x], -1)
 
         # Hold control of the passive joints: abdomen and arms.
@@ -269,10 +283,13 @@ class B4LC(TensorDictModuleBase):
         ones = torch.ones_like(thigh)
         torques = {"leg_propel": tau_lp, "active_hip_swing": torch.where(ls, tau_ahs, 0 * tau_ahs),
                    "lock_hip": tau_lh, "cfv": tau_cfv, "posture": posture, "foot_placement": free,
-                   "knee": tau_knee, "ankle": torch.stack([ankle_y - tau_lp - tau_cfv, ankle_x], -1),
+                   "initiation_push": tau_push, "knee": tau_knee,
+                   "ankle": torch.stack([ankle_y - tau_lp - tau_cfv - tau_push, ankle_x], -1),
                    "holds": holds}
         activity = {"leg_propel": pr.float(), "active_hip_swing": (ls & (tau_ahs != 0)).float(),
-                    "lock_hip": hs.float(), "cfv": (ground_share > 0).float() * (self.cfv is not None),
+                    "lock_hip": hs.float(),
+                    "cfv": (ground_share > 0).float() * cyclic_now * (self.cfv is not None),
+                    "initiation_push": (tau_push != 0).float(),
                     "posture": weight, "foot_placement": swing.float(), "knee": ones, "ankle": ones,
                     "holds": ones[:, :1]}
         for u in UNITS:

@@ -46,7 +46,9 @@ def make_cfv(config: dict, kind: str | None = None):
     raise ValueError(f"cfv {kind!r}: expected 'pi', 'off' or the path of a learned CFV checkpoint (.pt)")
 
 
-def load_controller(preset: str | Path = "hand_tuned", cfv: str | None = None) -> B4LC:
-    """The B4LC policy of a preset name or YAML path; ``cfv`` overrides the preset's CFV kind."""
+def load_controller(preset: str | Path = "hand_tuned", cfv: str | None = None,
+                    compile: bool = False) -> B4LC:
+    """The B4LC policy of a preset name or YAML path; ``cfv`` overrides the preset's CFV kind,
+    ``compile`` runs it through ``torch.compile`` (see :class:`B4LC`)."""
     config = load_config(preset)
-    return B4LC(config, cfv=make_cfv(config, cfv))
+    return B4LC(config, cfv=make_cfv(config, cfv), compile=compile)

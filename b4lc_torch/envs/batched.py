@@ -1,18 +1,24 @@
 """A batched TorchRL env over N independent simulations of the ``biped`` suite task.
 
-The N ``MjData`` are stepped from a thread pool (``mujoco.mj_step`` releases the GIL), each thread
-advancing its own slice of robots by ``control_timestep``; readings, falls, rewards and step
-counts are then computed once for the whole batch with the vectorised functions of
-:mod:`suites.readings`, the same ones the single-robot suite task uses.
+The N states live in one ``[N, nstate]`` array and are advanced by ``control_timestep`` with ONE
+call of a persistent ``mujoco.rollout.Rollout`` per step: MuJoCo loops over robots and physics
+steps in C on its own threads, without the GIL, so the Python cost of a step does not grow with
+N. Readings, falls, rewards and step counts are then computed once for the whole batch with the
+vectorised functions of :mod:`suites.readings`, the same ones the single-robot suite task uses.
+
+Timing of the readings: joint, pelvis and time readings describe the state after the step;
+the sensor readings (centre of mass, torso, feet, contact forces) come from the forward pass of
+the step's last physics step, i.e. they lag by one physics step (1 ms), like a sensor delay.
 """
 from __future__ import annotations
 
 import os
-from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Sequence
 
 import mujoco
 import numpy as np
 import torch
+from mujoco import rollout as mj_rollout
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
@@ -26,9 +32,32 @@ OBS_DIMS = {
     "pelvis_angvel": 3, "torso_rpy": 3, "torso_angvel": 3, "com": 3, "com_vel": 3, "xcom": 3,
     "foot_pos": 6, "foot_vel": 6, "foot_force": 4, "time": 1, "step_count": 1,
 }
-# MuJoCo resets a diverging MjData to qpos0 and raises one of these warnings instead of failing.
-_DIVERGENCE = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
-                                mujoco.mjtWarning.mjWARN_BADQACC)]
+_STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS  # layout of a state row: time, qpos, qvel, ...
+_CTRL = int(mujoco.mjtState.mjSTATE_CTRL)
+# A joint or body moving faster than this (rad/s, m/s) is a diverging simulation, not a robot.
+MAX_SPEED = 1e4
+
+
+class PhysicsView(Sequence):
+    """``env.physics[i]``: robot i's dm_control ``Physics``.
+
+    The batched state lives in arrays; a robot's ``Physics`` is brought up to date when it is
+    first handed out and, from then on, after every step (one ``mj_forward``, so it renders the
+    current pose), and whatever is written into it (a push, a new pose) is read back before the
+    next step.
+    """
+
+    def __init__(self, env: "BipedEnv"):
+        self._env = env
+
+    def __len__(self) -> int:
+        return len(self._env._suite_envs)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        self._env._attach(int(i))
+        return self._env._suite_envs[i].physics
 
 
 class BipedEnv(EnvBase):
@@ -45,8 +74,15 @@ class BipedEnv(EnvBase):
 
     Each step reports the observations of :data:`OBS_DIMS` (``time`` is the time since the
     episode start, ``step_count`` the heel strikes so far), a reward, and ``terminated`` on a fall
-    or diverging physics, ``truncated`` on the time or step limit. ``env.physics[i]`` is robot i's
-    dm_control ``Physics`` (for rendering, or to push the robot).
+    or diverging physics (non-finite state, MuJoCo's own reset of an unstable simulation, or a
+    speed above :data:`MAX_SPEED`), ``truncated`` on the time or step limit. ``env.physics[i]``
+    is robot i's dm_control ``Physics`` (for rendering, or to push the robot; see
+    :class:`PhysicsView`).
+
+    A robot whose episode has ended is not simulated any further until it is reset (a batch
+    of evaluation episodes costs only the physics of the robots still walking): its readings
+    stay frozen, it keeps reporting ``done`` with the same ``terminated`` / ``truncated``, and
+    its reward is 0.
     """
 
     def __init__(self, task: str = "walk", num_envs: int = 1, seed: int = 0,
@@ -61,10 +97,9 @@ class BipedEnv(EnvBase):
         env_kwargs = {"control_timestep": control_timestep}
         self._suite_envs = [suites.load("biped", task, task_kwargs={**task_kwargs, "random": seed + i},
                                         environment_kwargs=env_kwargs) for i in range(num_envs)]
-        self.physics = [e.physics for e in self._suite_envs]
+        self.physics = PhysicsView(self)
         self.tasks = [e.task for e in self._suite_envs]
-        self._models = [p.model.ptr for p in self.physics]
-        self._datas = [p.data.ptr for p in self.physics]
+        self._models = [e.physics.model.ptr for e in self._suite_envs]
         model = self._models[0]
         self.n_substeps = round(control_timestep / model.opt.timestep)
         if self.n_substeps < 1 or abs(self.n_substeps * model.opt.timestep - control_timestep) > 1e-9:
@@ -75,18 +110,24 @@ class BipedEnv(EnvBase):
         task0 = self.tasks[0]
         self._fall_limits, self._v_ref, self._step_limit = (task0.fall_limits, task0.v_ref,
                                                             task0.step_limit)
-        n = num_envs
-        self._qpos = np.zeros((n, model.nq))
-        self._qvel = np.zeros((n, model.nv))
+        n, nstate, k = num_envs, mujoco.mj_stateSize(model, _STATE), self.n_substeps
+        self._state = np.zeros((n, nstate))
         self._sensordata = np.zeros((n, model.nsensordata))
-        self._time = np.zeros(n)
-        self._warnings = np.zeros(n, dtype=np.int64)
-        self._warnings_at_reset = np.zeros(n, dtype=np.int64)
-        self._ctrl = np.zeros((n, model.nu))
+        self._time = self._state[:, 0]
+        self._qpos = self._state[:, 1:1 + model.nq]
+        self._qvel = self._state[:, 1 + model.nq:1 + model.nq + model.nv]
+        # Rollout buffers: controls held over the k physics steps, states and sensors of each.
+        self._ctrl = np.zeros((n, k, model.nu))
+        self._states_out = np.zeros((n, k, nstate))
+        self._sensors_out = np.zeros((n, k, model.nsensordata))
+        self._attached = np.zeros(n, dtype=bool)
+        self._ended = np.zeros(n, dtype=bool)  # done and not reset since: no longer simulated
+        self._terminated = np.zeros(n, dtype=bool)
         self._steps = readings.StepCounter(n)
         threads = min(num_threads or os.cpu_count() or 1, n)
-        self._chunks = [range(i, n, threads) for i in range(threads)]
-        self._pool = ThreadPoolExecutor(threads) if threads > 1 else None
+        # One thread: the calling thread steps (no pool to wake up).
+        self._rollout = mj_rollout.Rollout(nthread=threads if threads > 1 else 0)
+        self._thread_datas = [mujoco.MjData(model) for _ in range(threads)]
         self._make_specs(model)
 
     def _make_specs(self, model) -> None:
@@ -105,23 +146,50 @@ class BipedEnv(EnvBase):
 
     # -- simulation -------------------------------------------------------------------------
 
-    def _advance(self, indices: range) -> None:
-        # dm_control's order of calls: mj_step1 of this state already ran, so finish it with
-        # mj_step2, and end with mj_step1 so that the sensors describe the new state.
-        for i in indices:
-            m, d = self._models[i], self._datas[i]
-            d.ctrl[:] = self._ctrl[i]
-            mujoco.mj_step2(m, d)
-            if self.n_substeps > 1:
-                mujoco.mj_step(m, d, nstep=self.n_substeps - 1)
-            mujoco.mj_step1(m, d)
-            self._read(i)
+    def _attach(self, i: int) -> None:
+        if not self._attached[i]:
+            self._write_physics(i)
+            self._attached[i] = True
 
-    def _read(self, i: int) -> None:
-        d = self._datas[i]
-        self._qpos[i], self._qvel[i], self._sensordata[i] = d.qpos, d.qvel, d.sensordata
-        self._time[i] = d.time
-        self._warnings[i] = sum(d.warning[w].number for w in _DIVERGENCE)
+    def _write_physics(self, i: int) -> None:
+        physics = self._suite_envs[i].physics
+        mujoco.mj_setState(self._models[i], physics.data.ptr, self._state[i], _STATE)
+        mujoco.mj_forward(self._models[i], physics.data.ptr)
+
+    def _read_physics(self, i: int) -> None:
+        data = self._suite_envs[i].physics.data.ptr
+        mujoco.mj_getState(self._models[i], data, self._state[i], _STATE)
+        self._sensordata[i] = data.sensordata
+
+    def _advance(self, active: np.ndarray) -> np.ndarray:
+        """Steps the ``active`` robots by ``control_timestep`` (one rollout call for all of them);
+        returns the ``[N]`` mask of diverged simulations."""
+        for i in np.flatnonzero(self._attached):
+            self._read_physics(i)
+        diverged = np.zeros(len(active), dtype=bool)
+        idx = np.flatnonzero(active)
+        m = idx.size
+        if m == 0:
+            return diverged
+        every = m == len(active)
+        start = self._state if every else self._state[idx]
+        with np.errstate(invalid="ignore"):
+            expected = start[:, 0] + self.n_substeps * self._models[0].opt.timestep
+        self._rollout.rollout(self._models if every else [self._models[i] for i in idx],
+                              self._thread_datas, start, self._ctrl if every else self._ctrl[idx],
+                              control_spec=_CTRL, skip_checks=True, nstep=self.n_substeps,
+                              initial_warmstart=None, state=self._states_out[:m],
+                              sensordata=self._sensors_out[:m],
+                              chunk_size=-(-m // len(self._thread_datas)))
+        self._state[idx] = self._states_out[:m, -1]
+        self._sensordata[idx] = self._sensors_out[:m, -1]
+        # MuJoCo resets a diverging simulation (time restarts) and the rollout stops there.
+        new = self._state[idx]
+        diverged[idx] = (~(np.abs(new[:, 0] - expected) < 1e-6) | ~np.isfinite(new).all(-1)
+                         | (np.abs(self._qvel[idx]).max(-1) > MAX_SPEED))
+        for i in np.flatnonzero(self._attached):
+            self._write_physics(i)
+        return diverged
 
     def _observation(self, obs: dict[str, np.ndarray] | None = None) -> TensorDict:
         if obs is None:
@@ -133,23 +201,22 @@ class BipedEnv(EnvBase):
         return TensorDict(views, batch_size=self.batch_size, device=self.device)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        np.copyto(self._ctrl, tensordict.get("action").detach().cpu().numpy())
-        if self._pool is None:
-            self._advance(self._chunks[0])
-        else:
-            list(self._pool.map(self._advance, self._chunks))
+        self._ctrl[:] = tensordict.get("action").detach().cpu().numpy()[:, None]
+        ended_before = self._ended.copy()
+        diverged = self._advance(~ended_before)
         obs = readings.observe(self._qpos, self._qvel, self._sensordata, self._layout)
         self._steps.update(self._time, obs["foot_force"], obs["foot_pos"])
-        diverged = (self._warnings > self._warnings_at_reset) | ~np.isfinite(self._qpos).all(-1)
         for i in np.flatnonzero(diverged):
-            self.physics[i].diverged = True
-        terminated = diverged | readings.fallen(obs["pelvis_pos"], obs["pelvis_rpy"], **self._fall_limits)
+            self._suite_envs[i].physics.diverged = True
+        terminated = (diverged | (ended_before & self._terminated)
+                      | readings.fallen(obs["pelvis_pos"], obs["pelvis_rpy"], **self._fall_limits))
         truncated = self._time >= self.time_limit - 1e-9
         if self._step_limit is not None:
             truncated |= self._steps.steps >= self._step_limit
         truncated &= ~terminated
-        reward = np.where(diverged, 0.0, biped.walking_reward(obs["com_vel"][:, 0], obs["pelvis_rpy"],
-                                                              self._v_ref))
+        self._terminated, self._ended = terminated, terminated | truncated
+        reward = np.where(diverged | ended_before, 0.0,
+                          biped.walking_reward(obs["com_vel"][:, 0], obs["pelvis_rpy"], self._v_ref))
         out = self._observation(obs)
         out.update({"reward": torch.as_tensor(reward, dtype=torch.float32)[:, None],
                     "terminated": torch.as_tensor(terminated)[:, None],
@@ -162,9 +229,9 @@ class BipedEnv(EnvBase):
         mask = np.ones(self.batch_size[0], bool) if mask is None else mask.reshape(-1).cpu().numpy()
         for i in np.flatnonzero(mask):
             self._suite_envs[i].reset()
-            self._read(i)
-            self._warnings_at_reset[i] = self._warnings[i]
+            self._read_physics(i)
         self._steps.reset(mask)
+        self._ended[mask] = self._terminated[mask] = False
         out = self._observation()
         false = torch.zeros(*self.batch_size, 1, dtype=torch.bool)
         out.update({"terminated": false, "truncated": false.clone(), "done": false.clone()})
@@ -176,9 +243,9 @@ class BipedEnv(EnvBase):
             task._random = np.random.RandomState(seed + i)  # dm_control tasks keep their RNG here
 
     def close(self, *, raise_if_closed: bool = True) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=True)
-            self._pool = None
+        if self._rollout is not None:
+            self._rollout.close()
+            self._rollout = None
         super().close(raise_if_closed=raise_if_closed)
 
 

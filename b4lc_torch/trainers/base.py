@@ -28,7 +28,7 @@ log = logging.getLogger("b4lc_torch.train")
 CHECKPOINT_NAME = "checkpoint.pt"
 #: Top-level (non-trainer) keys of a training config and their defaults.
 RUN_DEFAULTS = {"seed": 0, "run_dir": None, "resume": False, "overwrite": False,
-                "logger": "auto", "progress": True}
+                "logger": "auto", "progress": True, "compile": False}
 LOGGER_TYPES = ("auto", "tensorboard", "csv", "none")
 
 
@@ -113,7 +113,7 @@ def split_config(cfg: Any, trainer_keys: Iterable[str], name: str) -> tuple[dict
     check_int(run, "seed", prefix="", ge=0)
     if not isinstance(run["run_dir"], str) or not run["run_dir"]:
         _fail("run_dir", "must be a folder path", run["run_dir"])
-    for key in ("resume", "overwrite", "progress"):
+    for key in ("resume", "overwrite", "progress", "compile"):
         if not isinstance(run[key], bool):
             _fail(key, "must be true or false", run[key])
     check_choice(run, "logger", LOGGER_TYPES, prefix="")

@@ -35,12 +35,11 @@ from typing import Any
 
 import torch
 from tensordict import TensorDict
-from torchrl.envs import TransformedEnv
 
 from b4lc_torch.checkpoints import CFVSlot, cfv_layout, load_cfv_checkpoint, save_checkpoint
 from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control.presets import PRESET_DIR, load_config
-from b4lc_torch.envs.batched import make_env
+from b4lc_torch.evaluation import rollout_batch
 from b4lc_torch.modules.cfv import CFVNetwork, RBFBasis
 from b4lc_torch.objectives.emrl import EMRLLoss
 from b4lc_torch.trainers.base import (
@@ -180,12 +179,13 @@ class ReflexProblem:
     """
 
     def __init__(self, controller_config: dict, slot: CFVSlot, *, steps: int, time_limit: float,
-                 max_height: float, reward_gain: float, num_threads: int | None = None):
+                 max_height: float, reward_gain: float, num_threads: int | None = None,
+                 compile: bool = False):
         from b4lc_torch.fitness import episode_mask, fell, walking_steps, xcom_return
 
         self._metrics = (episode_mask, fell, walking_steps, xcom_return)
         self.slot = slot
-        self.policy = B4LC(controller_config, cfv=slot)
+        self.policy = B4LC(controller_config, cfv=slot, compile=compile)
         self.dt = float(controller_config["control_timestep"])
         self.steps, self.time_limit, self.max_height = steps, time_limit, max_height
         self.reward_gain, self.num_threads = reward_gain, num_threads
@@ -196,19 +196,13 @@ class ReflexProblem:
         ``episode_steps`` (valid control steps), ``episode_seconds``."""
         episode_mask, fell, walking_steps, xcom_return = self._metrics
         n = theta.shape[0] if theta is not None else int(n or 1)
-        env = TransformedEnv(
-            make_env("rough", num_envs=n, seed=seed, control_timestep=self.dt, time_limit=self.time_limit,
-                     step_limit=self.steps, max_height=self.max_height, num_threads=self.num_threads),
-            self.policy.make_primer())
         self.slot.set_episode_theta(theta)
         try:
-            td0 = env.reset()
-            with torch.no_grad():
-                rollout = env.rollout(self.max_steps, self.policy, tensordict=td0, auto_reset=False,
-                                      break_when_all_done=True)
+            rollout = rollout_batch(self.policy, "rough", n, seed, time_limit=self.time_limit,
+                                    max_steps=self.max_steps, step_limit=self.steps,
+                                    max_height=self.max_height, num_threads=self.num_threads)
         finally:
             self.slot.set_episode_theta(None)
-            env.close()
         ret = xcom_return(rollout, self.reward_gain).to(torch.float64)
         bad = ~torch.isfinite(ret)
         if bad.any():  # diverged physics: NaN dXcom. EM-RL needs finite, positive returns.
@@ -250,7 +244,7 @@ class EMRLTrainer:
                              seed=self.seed)
         self.problem = ReflexProblem(self.base_config, self.slot, steps=s.steps, time_limit=s.time_limit,
                                      max_height=s.max_height, reward_gain=s.reward_gain,
-                                     num_threads=s.num_threads)
+                                     num_threads=s.num_threads, compile=self.run["compile"])
         history = None
         if ck is not None:
             self.loss.load_state_dict(ck["loss"])

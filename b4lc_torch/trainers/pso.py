@@ -37,13 +37,12 @@ from typing import Any
 import torch
 import yaml
 from tensordict import TensorDict
-from torchrl.envs import TransformedEnv
 
 from b4lc_torch.checkpoints import save_checkpoint
 from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control.motor_patterns import PARAM_NAMES
 from b4lc_torch.control.presets import PRESET_DIR, load_config
-from b4lc_torch.envs.batched import make_env
+from b4lc_torch.evaluation import rollout_batch
 from b4lc_torch.optim.pso import PAPER_BOUNDS, ParticleSwarm, SwitchInertia
 from b4lc_torch.trainers.base import (
     CHECKPOINT_NAME,
@@ -178,11 +177,12 @@ class MotorPatternProblem:
         weights: ``(k1, k2, k3, k4)`` of Eq. (5).
         v_ref: reference speed of Eq. (8).
         num_threads: env stepping threads (default: all cores).
+        compile: ``torch.compile`` the controller (see :class:`~b4lc_torch.control.B4LC`).
     """
 
     def __init__(self, controller_config: dict, *, steps: int, time_limit: float,
                  weights: tuple[float, float, float, float], v_ref: float, num_threads: int | None = None,
-                 task: str = "walk"):
+                 task: str = "walk", compile: bool = False):
         from b4lc_torch.fitness import fitness  # fails here, before any simulation, if missing
 
         self._fitness = fitness
@@ -191,25 +191,17 @@ class MotorPatternProblem:
         self.num_threads, self.task = num_threads, task
         self.dt = float(controller_config["control_timestep"])
         self.max_steps = int(math.ceil(time_limit / self.dt - 1e-9)) + 1
-        self.policy = B4LC(controller_config, cfv=None)
+        self.policy = B4LC(controller_config, cfv=None, compile=compile)
 
     def evaluate(self, positions: torch.Tensor, seed: int) -> TensorDict:
         """Fitness of each row of ``positions`` ``[N, 6]`` on N robots of an env seeded with
         ``seed``: the :func:`~b4lc_torch.fitness.fitness` TensorDict ``[N]`` (``"fitness"``,
         ``f1``..``f4``, ``walking_steps``, ``fell``, ...) plus ``"control_steps"``."""
         n = positions.shape[0]
-        env = TransformedEnv(
-            make_env(self.task, num_envs=n, seed=seed, control_timestep=self.dt, time_limit=self.time_limit,
-                     step_limit=self.steps, num_threads=self.num_threads),
-            self.policy.make_primer())
-        try:
-            td0 = env.reset()
-            td0.set(("b4lc", "motor_params"), positions.detach().to(torch.float32))
-            with torch.no_grad():
-                rollout = env.rollout(self.max_steps, self.policy, tensordict=td0, auto_reset=False,
-                                      break_when_all_done=True)
-        finally:
-            env.close()
+        rollout = rollout_batch(self.policy, self.task, n, seed, time_limit=self.time_limit,
+                                max_steps=self.max_steps, step_limit=self.steps,
+                                num_threads=self.num_threads,
+                                inputs={("b4lc", "motor_params"): positions.detach().to(torch.float32)})
         k1, k2, k3, k4 = self.weights
         out = self._fitness(rollout, k1, k2, k3, k4, self.v_ref)
         out.set("control_steps", torch.full((n,), rollout.shape[1], dtype=torch.int64))
@@ -257,7 +249,7 @@ class PSOTrainer:
             bound_handling=s.bound_handling, vmax_fraction=s.vmax_fraction, seed=self.seed)
         self.problem = MotorPatternProblem(self.base_config, steps=s.steps, time_limit=s.time_limit,
                                            weights=(s.k1, s.k2, s.k3, s.k4), v_ref=s.v_ref,
-                                           num_threads=s.num_threads)
+                                           num_threads=s.num_threads, compile=self.run["compile"])
         history = None
         if ck is not None:
             self.searcher.load_state_dict(ck["searcher"])

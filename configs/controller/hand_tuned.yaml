@@ -85,6 +85,7 @@ ankle:
   standing_offset: -0.05     # m, XcoM target relative to the sole centres (above the ankles)
   initiation_lean: 0.08      # m further forward during walking initiation
   weight_shift: 0.3          # fraction of the way from mid-feet to the stance foot
+  initiation_torque: -60.0   # N m dorsi-flexion shared by the feet on the ground in walking initiation
 
 cfv:
   kind: pi                   # pi | off | path to a learned CFV checkpoint
