@@ -20,5 +20,10 @@ def route_controller_override(argv: list[str]) -> list[str]:
 def preset_argument(cfg) -> str:
     """The controller preset named on the command line (or in the config): a preset name, or a
     YAML path made absolute relative to the launch directory."""
-    name = str(cfg.get(CLI_KEY) or cfg.controller)
+    return preset_path(cfg.get(CLI_KEY) or cfg.controller)
+
+
+def preset_path(name) -> str:
+    """A preset name as is; a YAML path made absolute relative to the launch directory."""
+    name = str(name)
     return to_absolute_path(name) if name.endswith((".yaml", ".yml")) else name

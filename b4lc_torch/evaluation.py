@@ -21,8 +21,8 @@ from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control.presets import load_controller
 from b4lc_torch.envs import make_env
 
-__all__ = ["EPISODE_KEYS", "SUMMARY_KEYS", "actuator_limits", "rollout_batch", "run_episodes", "summarise",
-           "format_table"]
+__all__ = ["EPISODE_KEYS", "SUMMARY_KEYS", "TABLE1_KEYS", "actuator_limits", "rollout_batch",
+           "run_episodes", "summarise", "format_table", "table1_comparison", "format_table1", "write_table1_csv"]
 
 EPISODE_KEYS = ("seed", "steps", "fell", "mean_speed", "velocity_deviation_pct",
                 "ankle_torque_per_cycle", "hip_torque_per_cycle", "xcom_deviation_per_cycle")
@@ -167,3 +167,61 @@ def format_table(result: dict) -> str:
                  f"{f(s['ankle_torque_per_cycle'], '.1f')} N m/cycle | hip {f(s['hip_torque_per_cycle'], '.1f')} "
                  f"N m/cycle | dXcom {f(s['xcom_deviation_per_cycle'], '.3f')} m/cycle")
     return "\n".join(lines)
+
+
+TABLE1_KEYS = ("ankle_torque_per_cycle", "hip_torque_per_cycle", "velocity_deviation_pct",
+               "xcom_deviation_per_cycle")
+TABLE1_HEADERS = ("ankle torque / cycle (N m)", "hip torque / cycle (N m)",
+                  "velocity deviation (%)", "ΔXcom / cycle (m)")
+
+
+def table1_comparison(before: dict, after: dict) -> dict:
+    """The paper's Table I from two :func:`summarise` results on the same seeds.
+
+    Rows ``"before"`` / ``"after"``: per metric the mean and (population) std over the episodes
+    where it is defined, and ``n`` episodes; ``"improvement"``: ``(after - before) / before``
+    of the means in % (negative = less torque, less deviation: better on every column).
+    """
+    rows = {}
+    for label, result in (("before", before), ("after", after)):
+        rows[label] = {}
+        for k in TABLE1_KEYS:
+            v = torch.tensor([e[k] for e in result["episodes"] if e[k] is not None], dtype=torch.float64)
+            rows[label][k] = {"mean": _value(v.mean()) if v.numel() else None,
+                              "std": _value(v.std(unbiased=False)) if v.numel() else None,
+                              "n": int(v.numel())}
+    rows["improvement"] = {}
+    for k in TABLE1_KEYS:
+        b, a = rows["before"][k]["mean"], rows["after"][k]["mean"]
+        rows["improvement"][k] = None if a is None or not b else 100.0 * (a - b) / abs(b)
+    return rows
+
+
+def format_table1(rows: dict, names: tuple[str, str] = ("before", "after")) -> str:
+    """Table I as text: before / after ``mean ± std`` and the improvement row."""
+    width = 28
+    lines = [f"{'Table I':<24}" + "".join(f"{h:>{width}}" for h in TABLE1_HEADERS)]
+    for label, name in zip(("before", "after"), names):
+        cells = []
+        for k in TABLE1_KEYS:
+            c = rows[label][k]
+            cells.append("-" if c["mean"] is None else f"{c['mean']:.4g} ± {c['std']:.3g}")
+        lines.append(f"{label + ' (' + name + ')':<24}" + "".join(f"{x:>{width}}" for x in cells))
+    imp = [("-" if rows["improvement"][k] is None else f"{rows['improvement'][k]:+.1f} %") for k in TABLE1_KEYS]
+    lines.append(f"{'improvement':<24}" + "".join(f"{x:>{width}}" for x in imp))
+    return "\n".join(lines)
+
+
+def write_table1_csv(rows: dict, path: str | Path, names: tuple[str, str] = ("before", "after")) -> None:
+    """Table I as CSV: one row per (row, metric) with mean, std, n (improvement: mean only)."""
+    import csv
+
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["row", "controller", "metric", "mean", "std", "n"])
+        for label, name in zip(("before", "after"), names):
+            for k in TABLE1_KEYS:
+                c = rows[label][k]
+                w.writerow([label, name, k, c["mean"], c["std"], c["n"]])
+        for k in TABLE1_KEYS:
+            w.writerow(["improvement_pct", "", k, rows["improvement"][k], "", ""])

@@ -1,13 +1,17 @@
-# scripts/evaluate.py: batched evaluation episodes of a B4LC controller (Table I metrics).
+# scripts/evaluate.py: batched evaluation episodes of a B4LC controller, and the paper's Table I.
 task: walk              # walk | rough
 episodes: 10            # robots in one batched env; episode i is seeded seed + i
 seed: 0
 controller: hand_tuned  # preset name (configs/controller/*.yaml) or a path to a preset YAML
-cfv: null               # pi | off; null: the preset's cfv.kind
+cfv: null               # pi | off | <learned CFV checkpoint .pt>; null: on rough the shipped
+                        # checkpoints/cfv_rough.pt (if present), else the preset's cfv.kind
+checkpoint: null        # learned CFV checkpoint (.pt, e.g. an EM-RL run's checkpoint.pt); same as cfv=<path>
+baseline: hand_tuned    # Table I "before" row: this preset on the same seeds (null: no Table I)
 max_height: 0.04        # m, terrain structures (rough only)
 steps: 30               # success = this many walking steps without falling (the env's step_limit)
 time_limit: 40.0        # s per episode
-output: null            # JSON path for the per-episode rows and the summary
+compile: true           # torch.compile the controller (about 30 s once, then ~20x faster control steps)
+output: null            # JSON path for the per-episode rows, the summary and Table I (+ a .csv of Table I)
 
 hydra:
   run:

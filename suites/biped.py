@@ -135,17 +135,20 @@ class Biped(base.Task):
     """Walk forward at ``v_ref`` from standing, on flat ground or on rough ground.
 
     Episodes end (termination, discount 0) on a fall: pelvis pitch beyond ``max_pitch``, roll
-    beyond ``max_roll`` or pelvis below ``min_height`` (paper Section V-A), or a diverging
-    simulation. ``step_limit`` (walking steps, None = unlimited) ends it as success (truncation).
+    beyond ``max_roll`` or pelvis below ``min_height`` (paper Section V-A), a diverging
+    simulation, or a stall: the pelvis advanced less than ``stall_distance`` m during a whole
+    ``stall_window`` s (``None``: never). ``step_limit`` (walking steps, None = unlimited) ends
+    it as success (truncation).
     """
 
     def __init__(self, max_height: float = 0.0, terrain_seed: int | None = None,
                  v_ref: float = V_REF, init_noise: float = 0.02, flat_length: float = 3.5,
                  max_pitch: float = 0.8, max_roll: float = 0.6, min_height: float = 0.6,
-                 step_limit: int | None = None, rough: bool = False, random=None):
+                 step_limit: int | None = None, stall_window: float | None = 2.0,
+                 stall_distance: float = 0.2, rough: bool = False, random=None):
         checks = {"max_height": max_height, "v_ref": v_ref, "init_noise": init_noise,
                   "flat_length": flat_length, "max_pitch": max_pitch, "max_roll": max_roll,
-                  "min_height": min_height}
+                  "min_height": min_height, "stall_distance": stall_distance}
         for key, value in checks.items():
             if not np.isfinite(value) or value < 0:
                 raise ValueError(f"biped task kwarg {key!r} must be finite and >= 0, got {value!r}")
@@ -154,9 +157,14 @@ class Biped(base.Task):
         self.max_height, self.terrain_seed, self.rough = float(max_height), terrain_seed, rough
         self.v_ref, self.init_noise, self.flat_length = v_ref, init_noise, flat_length
         self.fall_limits = dict(max_pitch=max_pitch, max_roll=max_roll, min_height=min_height)
+        if stall_window is not None and not stall_window > 0:
+            raise ValueError(f"biped task kwarg 'stall_window' must be > 0 or None, got {stall_window!r}")
         self.step_limit = step_limit
+        self.stall = None if stall_window is None else (float(stall_window), float(stall_distance))
         self.heights = None
         self.steps = readings.StepCounter(1)
+        self.stall_detector = None if self.stall is None else readings.StallDetector(1, *self.stall)
+        self.stalled = False
         super().__init__(random=random)
 
     def make_terrain(self, model) -> np.ndarray | None:
@@ -177,6 +185,9 @@ class Biped(base.Task):
         with physics.reset_context():
             standing_pose(physics, self.random, self.init_noise)
         self.steps.reset()
+        if self.stall_detector is not None:
+            self.stall_detector.reset()
+        self.stalled = False
         super().initialize_episode(physics)
 
     def get_observation(self, physics: Physics) -> collections.OrderedDict:
@@ -186,11 +197,13 @@ class Biped(base.Task):
         return obs
 
     def after_step(self, physics: Physics) -> None:
-        self.steps.update(np.array([physics.data.time]), physics.foot_forces().reshape(1, 4),
-                          physics.foot_positions().reshape(1, 6))
+        time = np.array([physics.data.time])
+        self.steps.update(time, physics.foot_forces().reshape(1, 4), physics.foot_positions().reshape(1, 6))
+        if self.stall_detector is not None:
+            self.stalled |= bool(self.stall_detector.update(time, physics.data.qpos[:1])[0])
 
     def get_termination(self, physics: Physics):
-        if physics.diverged:
+        if physics.diverged or self.stalled:
             return 0.0
         r = physics.readings()
         if readings.fallen(r["pelvis_pos"], r["pelvis_rpy"], **self.fall_limits):

@@ -135,3 +135,30 @@ class StepCounter:
         self._airborne_since[contact] = np.nan
         self.steps += strike.sum(-1)
         return strike
+
+
+class StallDetector:
+    """A robot that stops walking, over a batch: the pelvis advanced less than ``distance`` m
+    (world x) during a whole ``window`` s (checked once per window from the episode start).
+
+    Standing still scores well on ΔXcom-based returns (Eq. (14)) yet never reaches the step
+    limit, so the tasks end such an episode like a fall.
+    """
+
+    def __init__(self, batch: int, window: float, distance: float):
+        self.window, self.distance = window, distance
+        self._x0 = np.full(batch, np.nan)
+        self._t0 = np.zeros(batch)
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        mask = slice(None) if mask is None else mask
+        self._x0[mask] = np.nan
+
+    def update(self, time: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """Advance with the pelvis x at ``time`` [B]; returns the stalled flags [B]."""
+        start = np.isnan(self._x0)
+        self._x0[start], self._t0[start] = x[start], time[start]
+        due = time - self._t0 >= self.window - 1e-9
+        stalled = due & (x - self._x0 < self.distance)
+        self._x0[due], self._t0[due] = x[due], time[due]
+        return stalled

@@ -257,3 +257,50 @@ def test_diverging_physics_terminates_only_that_env(env3, value):
     td = env3.reset(td)
     nxt, _ = step(env3, td)
     assert not nxt["terminated"].any()
+
+
+# -- ended episodes, stalls -----------------------------------------------------------------------
+
+def test_ended_robot_is_frozen_until_reset(env3):
+    td = env3.reset()
+    env3.physics[2].data.qpos[3:7] = pitch_quat(1.2)  # robot 2 falls at once
+    nxt, td = step(env3, td)
+    frozen = nxt[2].clone()
+    for _ in range(5):
+        nxt, td = step(env3, td)
+        assert nxt["terminated"][:, 0].tolist() == [False, False, True]
+        assert nxt["reward"][2, 0] == 0.0
+        for key in ("joint_pos", "pelvis_pos", "time"):
+            assert torch.equal(nxt[key][2], frozen[key]), key
+    assert (nxt["time"][:2] > frozen["time"]).all()  # the others walk on
+    td.set("_reset", torch.tensor([[False], [False], [True]]))
+    td = env3.reset(td)
+    nxt, _ = step(env3, td)
+    assert not nxt["done"].any() and nxt["time"][2, 0] == pytest.approx(0.002)
+
+
+def test_stall_detector():
+    from suites.readings import StallDetector
+    det = StallDetector(2, window=2.0, distance=0.2)
+    flags = [det.update(np.array([t, t]), np.array([0.0, 0.15 * t])) for t in np.arange(0, 4.01, 0.5)]
+    stalled = np.array(flags)
+    assert stalled[:, 0].tolist() == [False, False, False, False, True, False, False, False, True]
+    assert not stalled[:, 1].any()  # 0.3 m per 2 s
+    det.reset(np.array([True, False]))
+    assert not det.update(np.array([4.5, 4.5]), np.array([0.0, 0.7]))[0]
+
+
+def test_standing_robot_stalls():
+    """A robot held upright that does not walk ends its episode as a failure after one window."""
+    env = make_env("walk", num_envs=1, seed=0, stall_window=0.5)
+    td = env.reset()
+    for k in range(300):
+        env.physics[0].data.qpos[:7] = [0, 0, 0.95, 1, 0, 0, 0]  # hold the pelvis up
+        env.physics[0].data.qvel[:6] = 0
+        nxt, td = step(env, td)
+        if nxt["done"].any():
+            break
+    assert nxt["terminated"].all() and nxt["time"][0, 0] == pytest.approx(0.5, abs=0.003)
+    env.close()
+    with pytest.raises(ValueError, match="stall_window"):
+        make_env("walk", num_envs=1, stall_window=0.0)

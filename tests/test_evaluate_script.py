@@ -16,7 +16,7 @@ SUMMARY_KEYS = {"success_rate", "mean_speed", "velocity_deviation_pct", "ankle_t
 def run(tmp_path, *overrides):
     env = {**os.environ, "HYDRA_FULL_ERROR": "0"}
     return subprocess.run([sys.executable, str(SCRIPT), f"hydra.run.dir={tmp_path / 'hydra'}",
-                           *overrides], cwd=tmp_path, capture_output=True, text=True,
+                           "compile=false", *overrides], cwd=tmp_path, capture_output=True, text=True,
                           timeout=300, env=env)
 
 
@@ -26,7 +26,7 @@ def is_number_or_null(v):
 
 def test_evaluate_writes_json(tmp_path):
     out = tmp_path / "eval.json"
-    proc = run(tmp_path, "episodes=2", "steps=1", "time_limit=1.0", f"output={out}")
+    proc = run(tmp_path, "episodes=2", "steps=1", "time_limit=1.0", f"output={out}", "baseline=null")
     assert proc.returncode == 0, proc.stderr
     result = json.loads(out.read_text())
     assert set(result) == {"episodes", "summary"}
@@ -47,3 +47,23 @@ def test_unknown_preset_is_a_one_line_error(tmp_path):
     lines = [l for l in proc.stderr.splitlines() if l.strip()]
     assert len(lines) == 1 and lines[0].startswith("error:") and "no_such_preset" in lines[0]
     assert "Traceback" not in proc.stdout + proc.stderr
+
+
+def test_evaluate_prints_table1_with_baseline(tmp_path):
+    out = tmp_path / "eval.json"
+    proc = run(tmp_path, "episodes=2", "steps=2", "time_limit=2.0", f"output={out}", "cfv=off")
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(out.read_text())
+    assert set(result) == {"episodes", "summary", "baseline", "table1"}
+    assert result["baseline"]["controller"] == "hand_tuned"
+    assert set(result["table1"]) == {"before", "after", "improvement"}
+    assert "improvement" in proc.stdout and "before (hand_tuned)" in proc.stdout
+    csv_rows = (tmp_path / "eval.csv").read_text().splitlines()
+    assert csv_rows[0] == "row,controller,metric,mean,std,n" and len(csv_rows) == 1 + 4 + 4 + 4
+
+
+def test_missing_checkpoint_is_a_one_line_error(tmp_path):
+    proc = run(tmp_path, "checkpoint=no/such/cfv.pt", "episodes=1", "baseline=null")
+    assert proc.returncode == 2
+    lines = [l for l in proc.stderr.splitlines() if l.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error:") and "cfv.pt" in lines[0]

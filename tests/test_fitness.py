@@ -269,3 +269,16 @@ def test_run_episodes_smoke():
     assert [e["seed"] for e in result["episodes"]] == [3, 4]
     assert all(tuple(e) == EPISODE_KEYS for e in result["episodes"])
     assert tuple(result["summary"]) == SUMMARY_KEYS
+
+
+def test_table1_comparison_means_stds_and_improvement():
+    from b4lc_torch.evaluation import TABLE1_KEYS, table1_comparison
+
+    def result(values):
+        return {"episodes": [{k: v for k in TABLE1_KEYS} for v in values]}
+
+    rows = table1_comparison(result([2.0, 4.0, None]), result([1.0, 2.0, 3.0]))
+    for k in TABLE1_KEYS:
+        assert rows["before"][k] == {"mean": 3.0, "std": 1.0, "n": 2}  # None: metric undefined
+        assert rows["after"][k]["mean"] == 2.0 and rows["after"][k]["n"] == 3
+        assert abs(rows["improvement"][k] - (-100.0 / 3)) < 1e-9

@@ -73,8 +73,8 @@ class BipedEnv(EnvBase):
         **task_kwargs: ``suites.biped.Biped`` arguments (``max_height``, ``v_ref``, ``step_limit``...).
 
     Each step reports the observations of :data:`OBS_DIMS` (``time`` is the time since the
-    episode start, ``step_count`` the heel strikes so far), a reward, and ``terminated`` on a fall
-    or diverging physics (non-finite state, MuJoCo's own reset of an unstable simulation, or a
+    episode start, ``step_count`` the heel strikes so far), a reward, and ``terminated`` on a
+    fall, a stall (see :class:`suites.biped.Biped`) or diverging physics (non-finite state, MuJoCo's own reset of an unstable simulation, or a
     speed above :data:`MAX_SPEED`), ``truncated`` on the time or step limit. ``env.physics[i]``
     is robot i's dm_control ``Physics`` (for rendering, or to push the robot; see
     :class:`PhysicsView`).
@@ -110,6 +110,7 @@ class BipedEnv(EnvBase):
         task0 = self.tasks[0]
         self._fall_limits, self._v_ref, self._step_limit = (task0.fall_limits, task0.v_ref,
                                                             task0.step_limit)
+        self._stall = None if task0.stall is None else readings.StallDetector(num_envs, *task0.stall)
         n, nstate, k = num_envs, mujoco.mj_stateSize(model, _STATE), self.n_substeps
         self._state = np.zeros((n, nstate))
         self._sensordata = np.zeros((n, model.nsensordata))
@@ -210,6 +211,8 @@ class BipedEnv(EnvBase):
             self._suite_envs[i].physics.diverged = True
         terminated = (diverged | (ended_before & self._terminated)
                       | readings.fallen(obs["pelvis_pos"], obs["pelvis_rpy"], **self._fall_limits))
+        if self._stall is not None:
+            terminated |= self._stall.update(self._time, self._qpos[:, 0]) & ~ended_before
         truncated = self._time >= self.time_limit - 1e-9
         if self._step_limit is not None:
             truncated |= self._steps.steps >= self._step_limit
@@ -231,6 +234,8 @@ class BipedEnv(EnvBase):
             self._suite_envs[i].reset()
             self._read_physics(i)
         self._steps.reset(mask)
+        if self._stall is not None:
+            self._stall.reset(mask)
         self._ended[mask] = self._terminated[mask] = False
         out = self._observation()
         false = torch.zeros(*self.batch_size, 1, dtype=torch.bool)
