@@ -27,3 +27,13 @@ def preset_path(name) -> str:
     """A preset name as is; a YAML path made absolute relative to the launch directory."""
     name = str(name)
     return to_absolute_path(name) if name.endswith((".yaml", ".yml")) else name
+
+
+def cfv_argument(cfg, default: str | None = None) -> str | None:
+    """The CFV slot choice: ``checkpoint=<.pt>``, else ``cfv=pi|off|<.pt>``, else ``default``
+    (``None``: the preset's ``cfv.kind``). Checkpoint paths are made absolute."""
+    choice = cfg.get("checkpoint") or cfg.get("cfv") or default
+    if choice is None:
+        return None
+    choice = str(choice)
+    return to_absolute_path(choice) if choice.endswith(".pt") else choice

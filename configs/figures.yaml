@@ -4,11 +4,13 @@ episodes: 4             # robots in one batched env; episode i is seeded seed + 
 seed: 0
 controller: hand_tuned  # preset name (configs/controller/*.yaml) or a path to a preset YAML
 compare: null           # optional second preset (e.g. optimized) drawn next to it in Fig. 8
-cfv: null               # pi | off; null: the preset's cfv.kind
+cfv: null               # pi | off | <learned CFV checkpoint .pt>; null: the preset's cfv.kind
 max_height: 0.04        # m, terrain structures (rough only)
 steps: 30               # the env's step_limit (walking steps per episode)
 time_limit: 20.0        # s per episode
 robot: 0                # robot shown in Figs. 9 and 10
+figs: [8, 9, 10]        # which figures to draw
+compile: true           # torch.compile the controller
 out_dir: docs           # where fig8_gait_cycle.png, fig9_pelvis_height.png, fig10_xcom_correction.png go
 
 hydra:

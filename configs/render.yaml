@@ -3,6 +3,7 @@ task: walk              # walk | rough
 seed: 0
 controller: hand_tuned  # preset name or path to a preset YAML
 cfv: null               # pi | off | path to a learned CFV checkpoint; null: the preset's
+checkpoint: null        # learned CFV checkpoint (.pt); same as cfv=<path>
 max_height: 0.04        # m (rough only)
 seconds: 10.0
 fps: 25

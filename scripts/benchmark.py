@@ -10,7 +10,8 @@ fallen robots keep being simulated (a reset would time resets, not steps).
     (a) mujoco.rollout.Rollout(nthread=...)  batch of 32, 1 thread and all cores: the ceiling
     (b) make_env(task, num_envs=N)           env.step + step_mdp, as a training loop does
     (c) DMControlWrapper(suites.load(...))   one robot, stepped serially
-    (d) env + controller in the loop         bench_policy: the hand-tuned B4LC (--no-policy skips it)
+    (d) env + controller in the loop         bench_policy: the hand-tuned B4LC, torch.compile'd and
+                                             eager (--no-policy skips it)
 
 Usage:  python scripts/benchmark.py --steps 64000 --sizes 1 8 32 --task walk --output bench.json
 """
@@ -35,9 +36,11 @@ import suites  # noqa: E402
 from b4lc_torch.envs import make_env  # noqa: E402
 
 ROLLOUT_BATCH = 32
-# (c) only: dm_control auto-resets after a fall or the time limit; these task kwargs switch both
-# off so that the one robot keeps being simulated like the fallen robots of (a) and (b).
-NO_EPISODE_END = {"max_pitch": 1e3, "max_roll": 1e3, "min_height": 0.0, "time_limit": float("inf")}
+# Falls, stalls and the time limit switched off: dm_control auto-resets (c) and the batched env
+# stops simulating (b, d) a robot whose episode ended; here every robot keeps being simulated,
+# like the fallen robots of (a).
+NO_EPISODE_END = {"max_pitch": 1e3, "max_roll": 1e3, "min_height": 0.0, "stall_window": None,
+                  "time_limit": float("inf")}
 
 
 def parse_args() -> argparse.Namespace:
@@ -115,7 +118,7 @@ def step_loop(env, td, action, env_steps: int):
 
 
 def bench_env(task: str, n: int, steps: int, seed: int, repeats: int) -> dict:
-    env = make_env(task, num_envs=n, seed=seed)
+    env = make_env(task, num_envs=n, seed=seed, **NO_EPISODE_END)
     env_steps = steps // (n * env.n_substeps)
     action = torch.zeros(env.action_spec.shape)
     box = {}
@@ -129,8 +132,8 @@ def bench_env(task: str, n: int, steps: int, seed: int, repeats: int) -> dict:
         box["td"] = step_loop(env, box["td"], action, env_steps)
 
     timing = best_time(run, repeats, setup)
-    fallen = int(box["td"]["terminated"].sum())
-    threads = 1 if env._pool is None else len(env._chunks)
+    fallen = int((box["td"]["pelvis_pos"][:, 2] < 0.6).sum())
+    threads = len(env._thread_datas)
     env.close()
     return row("(b) make_env", n, threads, env_steps, env_steps * n * env.n_substeps, timing,
                fallen=fallen)
@@ -157,20 +160,23 @@ def bench_dmcontrol(task: str, steps: int, seed: int, repeats: int) -> dict:
 
 # -- (d) HOOK: env + controller in the loop -----------------------------------------------------
 
-def b4lc_factory(env):
-    """The default policy of row (d): the hand-tuned B4LC, its state primer on the env."""
-    from torchrl.envs import TransformedEnv
-    from b4lc_torch.control import load_controller
-    policy = load_controller("hand_tuned")
-    return TransformedEnv(env, policy.make_primer()), policy
+def b4lc_factory(compile: bool):
+    """The policy of row (d): the hand-tuned B4LC, its state primer on the env."""
+    def factory(env):
+        from torchrl.envs import TransformedEnv
+        from b4lc_torch.control import load_controller
+        policy = load_controller("hand_tuned", compile=compile)
+        return TransformedEnv(env, policy.make_primer()), policy
+    return factory
 
 
-def bench_policy(policy_factory, task: str, n: int, steps: int, seed: int, repeats: int) -> dict:
+def bench_policy(policy_factory, task: str, n: int, steps: int, seed: int, repeats: int,
+                 name: str = "(d) env + policy") -> dict:
     """(d) ``policy_factory(env) -> (env, policy)``; steps ``policy`` then the env, no resets.
 
     Throughput still counts physics steps, so that (d) / (b) at the same N is the controller's cost.
     """
-    base = make_env(task, num_envs=n, seed=seed)
+    base = make_env(task, num_envs=n, seed=seed, **NO_EPISODE_END)
     n_substeps = base.n_substeps
     env, policy = policy_factory(base)
     env_steps = steps // (n * n_substeps)
@@ -183,10 +189,15 @@ def bench_policy(policy_factory, task: str, n: int, steps: int, seed: int, repea
                 td = step_mdp(env.step(policy(td)))
         box["td"] = td
 
-    timing = best_time(run, repeats, setup=lambda: box.update(td=env.reset()))
-    fallen = int(box["td"]["terminated"].sum())
+    def setup():
+        box["td"] = env.reset()
+        with torch.no_grad():
+            policy(box["td"].clone())  # compiles a torch.compile'd policy outside the timing
+
+    timing = best_time(run, repeats, setup=setup)
+    fallen = int((box["td"]["pelvis_pos"][:, 2] < 0.6).sum())
     env.close()
-    return row("(d) env + policy", n, len(base._chunks), env_steps, env_steps * n * n_substeps,
+    return row(name, n, len(base._thread_datas), env_steps, env_steps * n * n_substeps,
                timing, fallen=fallen)
 
 
@@ -215,8 +226,9 @@ def main():
     rows += [bench_env(args.task, n, args.steps, args.seed, args.repeats) for n in args.sizes]
     rows.append(bench_dmcontrol(args.task, args.steps, args.seed, args.repeats))
     if not args.no_policy:
-        rows.append(bench_policy(b4lc_factory, args.task, max(args.sizes), args.steps, args.seed,
-                                 args.repeats))
+        for compile, name in ((True, "(d) env + B4LC (compiled)"), (False, "(d) env + B4LC (eager)")):
+            rows.append(bench_policy(b4lc_factory(compile), args.task, max(args.sizes), args.steps,
+                                     args.seed, args.repeats, name))
 
     a_all = rows[1 if args.threads > 1 else 0]["physics_steps_per_s"]
     b_big = next(r["physics_steps_per_s"] for r in rows
@@ -224,6 +236,8 @@ def main():
     c = next(r["physics_steps_per_s"] for r in rows if r["config"].startswith("(c)"))
     n = max(args.sizes)
     ratios = {f"b(N={n}) / a(all cores)": b_big / a_all, f"b(N={n}) / c": b_big / c}
+    ratios.update({f"{r['config']} / a(all cores)": r["physics_steps_per_s"] / a_all
+                   for r in rows if r["config"].startswith("(d)")})
     print(markdown(rows, a_all))
     for k, v in ratios.items():
         print(f"{k}: {v:.2f}")

@@ -21,21 +21,9 @@ from omegaconf import DictConfig
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from b4lc_torch import evaluation as E  # noqa: E402
-from b4lc_torch.cli import preset_argument, preset_path, route_controller_override  # noqa: E402
+from b4lc_torch.cli import cfv_argument, preset_argument, preset_path, route_controller_override  # noqa: E402
 
 SHIPPED_CFV = Path(__file__).resolve().parents[1] / "checkpoints" / "cfv_rough.pt"
-
-
-def cfv_choice(cfg: DictConfig) -> str | None:
-    """``checkpoint`` > ``cfv`` > the shipped learned CFV on rough ground > the preset's kind."""
-    if cfg.checkpoint:
-        return to_absolute_path(str(cfg.checkpoint))
-    if cfg.cfv:
-        cfv = str(cfg.cfv)
-        return to_absolute_path(cfv) if cfv.endswith(".pt") else cfv
-    if cfg.task == "rough" and SHIPPED_CFV.is_file():
-        return str(SHIPPED_CFV)
-    return None
 
 
 def evaluate(name: str, cfg: DictConfig, cfv: str | None):
@@ -55,7 +43,8 @@ def evaluate(name: str, cfg: DictConfig, cfv: str | None):
 
 @hydra.main(config_path="../configs", config_name="evaluate", version_base=None)
 def main(cfg: DictConfig) -> None:
-    name, cfv = preset_argument(cfg), cfv_choice(cfg)
+    shipped = str(SHIPPED_CFV) if cfg.task == "rough" and SHIPPED_CFV.is_file() else None
+    name, cfv = preset_argument(cfg), cfv_argument(cfg, default=shipped)
     controller, result = evaluate(name, cfg, cfv)
     kind = cfv or controller.config["cfv"]["kind"]
     print(f"{cfg.task}: {cfg.episodes} episodes, controller {name}, cfv {kind}")

@@ -1,7 +1,8 @@
 """Draw Figs. 8-10 of the paper from batched rollouts of a B4LC controller (and optionally a
 second one to compare with in Fig. 8).
 
-    python scripts/figures.py task=walk episodes=4 controller=hand_tuned compare=optimized out_dir=docs
+    python scripts/figures.py task=walk episodes=4 controller=optimized compare=hand_tuned figs=[8]
+    python scripts/figures.py task=rough cfv=checkpoints/cfv_rough.pt controller=optimized figs=[9,10]
 
 Writes ``fig8_gait_cycle.png`` (sagittal ankle / hip torques over a normalised gait cycle),
 ``fig9_pelvis_height.png`` (pelvis height with the stance phases) and
@@ -18,12 +19,8 @@ from hydra.utils import to_absolute_path
 from omegaconf import DictConfig
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
-from b4lc_torch.cli import preset_argument, route_controller_override  # noqa: E402
+from b4lc_torch.cli import cfv_argument, preset_argument, preset_path, route_controller_override  # noqa: E402
 from b4lc_torch.evaluation import run_episodes  # noqa: E402
-
-
-def _preset(name: str) -> str:
-    return to_absolute_path(name) if name.endswith((".yaml", ".yml")) else name
 
 
 @hydra.main(config_path="../configs", config_name="figures", version_base=None)
@@ -34,8 +31,13 @@ def main(cfg: DictConfig) -> None:
     try:
         names = [preset_argument(cfg)]
         if cfg.compare:
-            names.append(_preset(str(cfg.compare)))
-        controllers = [load_controller(n, cfv=cfg.cfv) for n in names]  # fail fast on bad presets
+            names.append(preset_path(cfg.compare))
+        cfv = cfv_argument(cfg)
+        figs = {int(f) for f in cfg.figs}
+        if not figs or not figs <= {8, 9, 10}:
+            raise ValueError(f"figs must be a non-empty subset of [8, 9, 10], got {list(cfg.figs)}")
+        # fail fast on bad presets
+        controllers = [load_controller(n, cfv=cfv, compile=cfg.compile) for n in names]
         if int(cfg.robot) < 0 or int(cfg.robot) >= int(cfg.episodes):
             raise ValueError(f"robot must be in [0, episodes), got {cfg.robot}")
         runs = {}
@@ -44,14 +46,18 @@ def main(cfg: DictConfig) -> None:
             runs[label] = run_episodes(controller, task=cfg.task, episodes=cfg.episodes, seed=cfg.seed,
                                        steps=cfg.steps, time_limit=cfg.time_limit,
                                        max_height=cfg.max_height if cfg.task == "rough" else None)
-    except (ValueError, FileNotFoundError) as e:
+    except (ValueError, FileNotFoundError) as e:  # CheckpointError is a ValueError
         print("error: " + " ".join(str(e).split()), file=sys.stderr)
         sys.exit(2)
     out_dir = to_absolute_path(str(cfg.out_dir))
     first = next(iter(runs.values()))
-    paths = [plots.plot_gait_cycle_torques(runs, os.path.join(out_dir, plots.FIG8)),
-             plots.plot_pelvis_height(first, os.path.join(out_dir, plots.FIG9), robot=int(cfg.robot)),
-             plots.plot_xcom_correction(first, os.path.join(out_dir, plots.FIG10), robot=int(cfg.robot))]
+    paths = []
+    if 8 in figs:
+        paths.append(plots.plot_gait_cycle_torques(runs, os.path.join(out_dir, plots.FIG8)))
+    if 9 in figs:
+        paths.append(plots.plot_pelvis_height(first, os.path.join(out_dir, plots.FIG9), robot=int(cfg.robot)))
+    if 10 in figs:
+        paths.append(plots.plot_xcom_correction(first, os.path.join(out_dir, plots.FIG10), robot=int(cfg.robot)))
     for p in paths:
         print(f"wrote {p}")
 

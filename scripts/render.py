@@ -1,6 +1,7 @@
 """Render one episode of a B4LC controller to a GIF/MP4, headless.
 
     python scripts/render.py task=rough controller=hand_tuned seconds=10 output=docs/rough.gif
+    python scripts/render.py task=rough checkpoint=checkpoints/cfv_rough.pt output=docs/rough.gif
 """
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from hydra.utils import to_absolute_path
 from omegaconf import DictConfig
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
-from b4lc_torch.cli import preset_argument, route_controller_override  # noqa: E402
+from b4lc_torch.cli import cfv_argument, preset_argument, route_controller_override  # noqa: E402
 
 
 @hydra.main(config_path="../configs", config_name="render", version_base=None)
@@ -22,7 +23,7 @@ def main(cfg: DictConfig) -> None:
     from b4lc_torch.render import frame_strip, render_episode, save_video
 
     try:
-        controller = load_controller(preset_argument(cfg), cfv=cfg.cfv)
+        controller = load_controller(preset_argument(cfg), cfv=cfv_argument(cfg))
     except (ValueError, FileNotFoundError) as e:
         print("error: " + " ".join(str(e).split()), file=sys.stderr)
         sys.exit(2)

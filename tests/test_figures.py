@@ -68,7 +68,8 @@ def test_plots_without_complete_cycle(tmp_path):
 
 def _run(tmp_path, *overrides):
     env = {**os.environ, "HYDRA_FULL_ERROR": "0", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
-    return subprocess.run([sys.executable, str(SCRIPT), f"hydra.run.dir={tmp_path / 'hydra'}", *overrides],
+    return subprocess.run([sys.executable, str(SCRIPT), f"hydra.run.dir={tmp_path / 'hydra'}", "compile=false",
+                           *overrides],
                           cwd=tmp_path, capture_output=True, text=True, timeout=300, env=env)
 
 

@@ -299,7 +299,8 @@ def test_plot_script_redraws(pso_run, emrl_run):
 def test_train_cli_end_to_end(tmp_path):
     run_dir = tmp_path / "cli"
     cmd = [sys.executable, str(ROOT / "scripts" / "train.py"), "trainer=pso", "trainer.iterations=1",
-           "trainer.n_particles=2", "trainer.time_limit=0.2", f"run_dir={run_dir}", "progress=false",
+           "trainer.n_particles=2", "trainer.time_limit=0.2", "compile=false", f"run_dir={run_dir}",
+           "progress=false",
            "logger=csv"]
     res = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr[-3000:]
