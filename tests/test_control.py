@@ -526,3 +526,25 @@ def test_cfv_off_gives_no_cfv_torque(batch4):
     assert (out_off["b4lc", "activity", "cfv"] == 0).all()
     assert (out_off["next", "b4lc", "cfv_hold"] == 0).all()
     assert torch.isfinite(out_off["action"]).all()
+
+
+def test_initiation_push_and_cfv_only_in_cyclic_walking(pol, batch4):
+    """Walking initiation (robot 1) gets the initiation push and no CFV torque; cyclic walking
+    (robots 2, 3) gets CFV and no push; standing (robot 0) gets neither."""
+    out = _run(pol, batch4)
+    push, cfv = out["b4lc", "torque", "initiation_push"], out["b4lc", "torque", "cfv"]
+    torque = pol.config["ankle"]["initiation_torque"]
+    assert push[1].sum().item() == pytest.approx(torque, rel=1e-5)  # shared by the feet on the ground
+    assert (push[[0, 2, 3]] == 0).all() and (cfv[[0, 1]] == 0).all()
+    assert (cfv[[2, 3]] != 0).any()
+    assert out["b4lc", "activity", "initiation_push"][1].any()  # the legs on the ground
+    assert not out["b4lc", "activity", "cfv"][1].any()
+
+
+def test_compiled_controller_matches_eager(batch4):
+    eager, compiled = load_controller("hand_tuned"), load_controller("hand_tuned", compile=True)
+    a, b = _run(eager, batch4), _run(compiled, batch4)
+    torch.testing.assert_close(b["action"], a["action"], rtol=1e-4, atol=1e-3)
+    for k in STATE:
+        assert torch.equal(b["next", "b4lc", k].to(a["next", "b4lc", k].dtype), a["next", "b4lc", k]) or \
+            torch.allclose(b["next", "b4lc", k].float(), a["next", "b4lc", k].float(), atol=1e-5), k
