@@ -42,7 +42,7 @@ class SensorLayout:
         return cls(slices)
 
     def __call__(self, sensordata: np.ndarray, *names: str) -> np.ndarray:
-        """The named sensors side by side along the last axis."""
+        """The named sensors side by side along the last axis (a copy: never a view of live data)."""
         return np.concatenate([sensordata[..., self.slices[n]] for n in names], axis=-1)
 
 
@@ -76,14 +76,16 @@ def observe(qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray,
     """
     com = layout(sensordata, "com")
     com_vel = layout(sensordata, "com_vel")
+    # One conversion for both orientations (pelvis from qpos, torso from its sensor).
+    rpy = quat_to_rpy(np.stack([qpos[..., 3:7], layout(sensordata, "torso_quat")], axis=-2))
     return {
         "joint_pos": qpos[..., 7:],
         "joint_vel": qvel[..., 6:],
         "pelvis_pos": qpos[..., 0:3],
-        "pelvis_rpy": quat_to_rpy(qpos[..., 3:7]),
+        "pelvis_rpy": rpy[..., 0, :],
         "pelvis_vel": qvel[..., 0:3],
         "pelvis_angvel": layout(sensordata, "pelvis_angvel"),
-        "torso_rpy": quat_to_rpy(layout(sensordata, "torso_quat")),
+        "torso_rpy": rpy[..., 1, :],
         "torso_angvel": layout(sensordata, "torso_angvel"),
         "com": com,
         "com_vel": com_vel,
