@@ -324,3 +324,14 @@ def test_default_configs_match_paper(tmp_path, no_simulation):
     assert (em.episodes, em.K, em.steps, em.max_height) == (500, 1, 30, 0.04)
     with initialize_config_dir(config_dir=str(CONFIGS), version_base=None):
         assert compose("train", overrides=["trainer=emrl"]).run_dir == "outputs/emrl/seed0"
+
+
+def test_emrl_stops_at_convergence(tmp_path):
+    """converge_tol: the run ends once theta stopped moving for converge_patience updates."""
+    overrides = [o for o in EMRL_TINY if not o.startswith("trainer.episodes")]
+    trainer = make_trainer(make_cfg(tmp_path / "c", *overrides, "trainer.episodes=20",
+                                    "trainer.converge_tol=1e9", "trainer.converge_patience=2"))
+    trainer.train()
+    assert trainer.loss.update_count == 2 and trainer.converged()
+    never = make_trainer(make_cfg(tmp_path / "n", *overrides, "trainer.episodes=4"))
+    assert not never.converged()

@@ -64,8 +64,9 @@ __all__ = ["EMRL_KEYS", "EMRLSettings", "ReflexProblem", "EMRLTrainer", "CFVSlot
 EMRL_KEYS = ("name", "episodes", "K", "num_best", "explore_scale", "decay", "min_scale",
              "max_episodes", "reward_gain", "rbf", "output_scale", "max_torque", "init_std",
              "max_height", "steps", "time_limit", "base_controller", "eval_every", "eval_episodes",
-             "plot_group", "num_threads")
-EMRL_MUTABLE = ("episodes", "eval_every", "eval_episodes", "plot_group", "num_threads")
+             "plot_group", "num_threads", "converge_tol", "converge_patience")
+EMRL_MUTABLE = ("episodes", "eval_every", "eval_episodes", "plot_group", "num_threads",
+                "converge_tol", "converge_patience")
 RBF_KEYS = ("centers_per_dim", "low", "high", "width_factor")
 EPISODE_COLUMNS = ("update", "episode", "k", "return", "walking_steps", "fell", "episode_steps",
                    "episode_seconds", "explore_scale", "theta_norm", "update_delta_inf",
@@ -114,6 +115,8 @@ class EMRLSettings:
     eval_episodes: int
     plot_group: int | None
     num_threads: int | None
+    converge_tol: float | None = None
+    converge_patience: int = 20
 
     @property
     def updates(self) -> int:
@@ -122,7 +125,8 @@ class EMRLSettings:
     @classmethod
     def from_config(cls, t: Mapping[str, Any]) -> EMRLSettings:
         check_keys(t, EMRL_KEYS)
-        optional = ("max_episodes", "plot_group", "num_threads", "max_torque")
+        optional = ("max_episodes", "plot_group", "num_threads", "max_torque", "converge_tol",
+                    "converge_patience")
         missing = [k for k in EMRL_KEYS if k not in t and k not in optional]
         if missing:
             raise ConfigError(f"trainer.{missing[0]}: missing setting")
@@ -150,7 +154,10 @@ class EMRLSettings:
             init_std=check_float(t, "init_std", ge=0.0), max_height=check_float(t, "max_height", ge=0.0),
             steps=check_int(t, "steps", ge=1), time_limit=check_float(t, "time_limit", gt=0.0),
             base_controller=resolve_base_controller(base), eval_every=check_int(t, "eval_every", ge=0),
-            eval_episodes=check_int(t, "eval_episodes", ge=1), **opt_int)
+            eval_episodes=check_int(t, "eval_episodes", ge=1),
+            converge_tol=check_float(t, "converge_tol", gt=0.0, none_ok=True) if "converge_tol" in t else None,
+            converge_patience=check_int(t, "converge_patience", ge=1) if "converge_patience" in t else 20,
+            **opt_int)
 
 
 def _check_rbf(rbf: Any) -> tuple[tuple[int, ...], tuple[float, ...], tuple[float, ...], float]:
@@ -312,12 +319,18 @@ class EMRLTrainer:
     def save_checkpoint(self) -> Path:
         return save_checkpoint(self.checkpoint_path, self.kind, self.state_dict())
 
+    def converged(self) -> bool:
+        """Algorithm 1's stop, ``theta_{e+1} = theta_e``: the last ``converge_patience`` updates
+        each moved theta by less than ``converge_tol`` (max-norm); never without a tolerance."""
+        s = self.settings
+        return s.converge_tol is not None and self.loss.converged(s.converge_tol, s.converge_patience)
+
     def train(self) -> dict[str, Any]:
-        """Run the remaining updates, then draw Fig. 7. Returns a summary."""
+        """Run the remaining updates (or until :meth:`converged`), then draw Fig. 7."""
         s = self.settings
         bar = make_progress(s.updates, min(self.updates_done, s.updates), "emrl", self.run["progress"])
         try:
-            while self.updates_done < s.updates:
+            while self.updates_done < s.updates and not self.converged():
                 out = self.step()
                 bar.update(1)
                 bar.set_postfix(R=f"{out['return_mean']:.4g}", best=f"{out['best_return']:.4g}",
@@ -334,8 +347,9 @@ class EMRLTrainer:
                         self.logger.path("emrl_eval"), self.settings.plot_group)
         mem = self.loss.memory
         best = float(mem["episode_return"].max()) if mem.batch_size[0] else float("nan")
-        log.info("EM-RL done: %d updates, best episode return %.4g; learned CFV in %s "
-                 "(load_cfv_checkpoint), %s", self.updates_done, best, self.checkpoint_path, fig)
+        log.info("EM-RL done: %d updates%s, best episode return %.4g; learned CFV in %s "
+                 "(load_cfv_checkpoint), %s", self.updates_done, " (converged)" if self.converged() else "",
+                 best, self.checkpoint_path, fig)
         return {"theta": self.net.theta.detach().clone(), "best_return": best, "figure": fig,
                 "checkpoint": self.checkpoint_path, "csv": self.logger.path("emrl_episodes")}
 
