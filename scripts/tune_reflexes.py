@@ -6,8 +6,10 @@ How the ``hand_tuned`` preset's reflex gains were searched (the motor patterns, 
 the paper's PSO, stay as set by hand). Every robot of one batched env runs its own gains: B4LC
 accepts ``[B, 1]`` tensors for the preset values it reads in ``forward``. Each gain is searched
 within ±40 % (at least ±0.05) of the preset's value; a particle's fitness is the forward distance
-its robots walk in ``--seconds``, plus 10 for reaching 30 steps upright, averaged over
-``--seeds`` terrain/noise seeds (fresh seeds each iteration). Writes the best gains as JSON.
+its robots walk in ``--seconds`` (capped at what walking at V_ref covers, so that running away
+does not pay), plus 10 for reaching 30 steps upright, averaged over ``--seeds`` noise seeds
+(fresh seeds each iteration). ``--cfv off`` searches gains for walking without the CFV reflex
+(the PSO protocol of the motor patterns). Writes the best gains as JSON.
 """
 from __future__ import annotations
 
@@ -32,7 +34,8 @@ GAINS = [
     "foot_placement.kp", "foot_placement.kd", "foot_placement.lat_offset", "foot_placement.kp_lat",
     "foot_placement.kd_lat", "knee.swing_angle", "knee.kp_swing", "knee.kp_extend", "knee.kp_stance",
     "knee.acceptance_angle", "posture.pitch_ref", "posture.kp_pitch", "ankle.kp_stance",
-    "ankle.swing_foot_pitch", "cfv.kp", "cfv.ki",
+    "ankle.swing_foot_pitch", "cfv.kp", "cfv.ki", "foot_placement.c_d", "posture.kp_yaw",
+    "posture.kd_yaw", "foot_placement.kp_yaw", "foot_placement.kd_yaw",
 ]
 
 
@@ -41,19 +44,20 @@ def get(cfg: dict, key: str):
     return cfg[section][name]
 
 
-def evaluate(base: dict, gains: torch.Tensor, seeds: int, seconds: float, seed: int) -> torch.Tensor:
+def evaluate(base: dict, gains: torch.Tensor, seeds: int, seconds: float, seed: int,
+             cfv: str | None = None) -> torch.Tensor:
     """Fitness of each row of ``gains`` [P, G]: mean over ``seeds`` robots of distance + success."""
     cfg = copy.deepcopy(base)
     for j, key in enumerate(GAINS):
         section, name = key.split(".")
         cfg[section][name] = gains[:, j].repeat_interleave(seeds).float()[:, None]
-    policy = B4LC(cfg, make_cfv(cfg))
+    policy = B4LC(cfg, make_cfv(cfg, cfv), compile=True)
     td = run_episodes(policy, "walk", episodes=len(gains) * seeds, seed=seed, steps=30,
                       time_limit=seconds)
     mask = episode_mask(td)
     last = mask.long().cumsum(1).argmax(1)
     x = td["next", "com"][..., 0]
-    distance = x.gather(1, last[:, None])[:, 0] - x[:, 0]
+    distance = (x.gather(1, last[:, None])[:, 0] - x[:, 0]).clamp(max=policy.v_ref * (seconds - 1.0))
     success = ((walking_steps(td) >= 30) & ~fell(td)).float()
     return (distance + 10.0 * success).view(len(gains), seeds).mean(1).double()
 
@@ -66,6 +70,7 @@ def main() -> None:
     p.add_argument("--seconds", type=float, default=12.0)
     p.add_argument("--iterations", type=int, default=40)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--cfv", default=None, help="pi | off (default: the preset's cfv.kind)")
     p.add_argument("--output", default="outputs/tune_reflexes/best.json")
     a = p.parse_args()
     base = load_config(a.preset)
@@ -76,7 +81,7 @@ def main() -> None:
     os.makedirs(os.path.dirname(a.output) or ".", exist_ok=True)
     for it in range(a.iterations):
         t0 = time.time()
-        fitness = evaluate(base, pso.ask(), a.seeds, a.seconds, seed=a.seed + 1000 * (it + 1))
+        fitness = evaluate(base, pso.ask(), a.seeds, a.seconds, seed=a.seed + 1000 * (it + 1), cfv=a.cfv)
         pso.tell(fitness)
         print(f"iteration {it}: best {float(pso.best_fitness):.2f}, this {float(fitness.max()):.2f} max "
               f"/ {float(fitness.mean()):.2f} mean ({time.time() - t0:.0f} s)", flush=True)

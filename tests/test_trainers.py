@@ -335,3 +335,19 @@ def test_emrl_stops_at_convergence(tmp_path):
     assert trainer.loss.update_count == 2 and trainer.converged()
     never = make_trainer(make_cfg(tmp_path / "n", *overrides, "trainer.episodes=4"))
     assert not never.converged()
+
+
+def test_pso_episodes_per_particle_average():
+    """episodes_per_particle=m: particle p's fitness is the mean over robots p*m .. p*m+m-1."""
+    from b4lc_torch.control import load_config
+
+    kwargs = dict(steps=30, time_limit=1.2, weights=(1.0, 1.0, 5.0, 0.02), v_ref=1.2)
+    pos = torch.tensor([[0.3, 0.7, 0.2, 0.2, 0.5, 0.2], [0.1, 0.8, 0.9, 0.3, 0.6, 0.9]])
+    two = pso_mod.MotorPatternProblem(load_config("hand_tuned"), episodes=2, **kwargs).evaluate(pos, 7)
+    one = pso_mod.MotorPatternProblem(load_config("hand_tuned"), **kwargs).evaluate(
+        pos.repeat_interleave(2, dim=0), 7)
+    assert two.batch_size == (2,)
+    for key in ("fitness", "f1", "f2", "f3", "f4"):
+        expected = one[key].to(torch.float64).view(2, 2).nanmean(1)
+        torch.testing.assert_close(two[key], expected, equal_nan=True)
+    assert torch.equal(two["fell"], one["fell"].to(torch.float64).view(2, 2).mean(1))

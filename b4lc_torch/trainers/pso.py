@@ -65,7 +65,8 @@ __all__ = ["PSO_KEYS", "PSOSettings", "MotorPatternProblem", "PSOTrainer", "epis
 
 PSO_KEYS = ("name", "n_particles", "iterations", "switch_iteration", "w_global", "w_local", "c1",
             "c2", "vmax_fraction", "bound_handling", "k1", "k2", "k3", "k4", "v_ref", "bounds",
-            "steps", "time_limit", "base_controller", "export_preset", "num_threads")
+            "steps", "time_limit", "base_controller", "export_preset", "num_threads",
+            "episodes_per_particle")
 #: Settings a resumed run may change (the rest must match the checkpoint).
 PSO_MUTABLE = ("iterations", "export_preset", "num_threads")
 PSO_COLUMNS = (["iteration", "best_so_far", "mean", "min", "max", "std", "iteration_best",
@@ -100,11 +101,13 @@ class PSOSettings:
     base_controller: str | Path
     export_preset: str | None
     num_threads: int | None
+    episodes_per_particle: int = 1
 
     @classmethod
     def from_config(cls, t: Mapping[str, Any]) -> PSOSettings:
         check_keys(t, PSO_KEYS)
-        missing = [k for k in PSO_KEYS if k not in t and k not in ("export_preset", "num_threads")]
+        optional = ("export_preset", "num_threads", "episodes_per_particle")
+        missing = [k for k in PSO_KEYS if k not in t and k not in optional]
         if missing:
             raise ConfigError(f"trainer.{missing[0]}: missing setting")
         lower, upper = _check_bounds(t.get("bounds"))
@@ -128,7 +131,9 @@ class PSOSettings:
             k3=check_float(t, "k3", ge=0.0), k4=check_float(t, "k4", ge=0.0),
             v_ref=check_float(t, "v_ref", gt=0.0), lower=lower, upper=upper,
             steps=check_int(t, "steps", ge=1), time_limit=check_float(t, "time_limit", gt=0.0),
-            base_controller=resolve_preset(base), export_preset=export, num_threads=num_threads)
+            base_controller=resolve_preset(base), export_preset=export, num_threads=num_threads,
+            episodes_per_particle=(check_int(t, "episodes_per_particle", ge=1)
+                                   if t.get("episodes_per_particle") is not None else 1))
 
 
 def _check_bounds(bounds: Any) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -178,17 +183,20 @@ class MotorPatternProblem:
         v_ref: reference speed of Eq. (8).
         num_threads: env stepping threads (default: all cores).
         compile: ``torch.compile`` the controller (see :class:`~b4lc_torch.control.B4LC`).
+        episodes: episodes per particle (different initial-state noise); the fitness terms are
+            their means. 1 is the paper's protocol; more keeps a lucky episode from becoming
+            the swarm's best.
     """
 
     def __init__(self, controller_config: dict, *, steps: int, time_limit: float,
                  weights: tuple[float, float, float, float], v_ref: float, num_threads: int | None = None,
-                 task: str = "walk", compile: bool = False):
+                 task: str = "walk", compile: bool = False, episodes: int = 1):
         from b4lc_torch.fitness import fitness  # fails here, before any simulation, if missing
 
         self._fitness = fitness
         self.config = controller_config
         self.steps, self.time_limit, self.weights, self.v_ref = steps, time_limit, weights, v_ref
-        self.num_threads, self.task = num_threads, task
+        self.num_threads, self.task, self.episodes = num_threads, task, int(episodes)
         self.dt = float(controller_config["control_timestep"])
         self.max_steps = int(math.ceil(time_limit / self.dt - 1e-9)) + 1
         self.policy = B4LC(controller_config, cfv=None, compile=compile)
@@ -196,14 +204,19 @@ class MotorPatternProblem:
     def evaluate(self, positions: torch.Tensor, seed: int) -> TensorDict:
         """Fitness of each row of ``positions`` ``[N, 6]`` on N robots of an env seeded with
         ``seed``: the :func:`~b4lc_torch.fitness.fitness` TensorDict ``[N]`` (``"fitness"``,
-        ``f1``..``f4``, ``walking_steps``, ``fell``, ...) plus ``"control_steps"``."""
-        n = positions.shape[0]
-        rollout = rollout_batch(self.policy, self.task, n, seed, time_limit=self.time_limit,
+        ``f1``..``f4``, ``walking_steps``, ``fell``, ...) plus ``"control_steps"``. With
+        ``episodes`` m > 1, particle p runs robots ``p*m .. p*m+m-1`` and every entry is the
+        mean over its m episodes (``fell``: the fraction that fell)."""
+        n, m = positions.shape[0], self.episodes
+        params = positions.detach().to(torch.float32).repeat_interleave(m, dim=0)
+        rollout = rollout_batch(self.policy, self.task, n * m, seed, time_limit=self.time_limit,
                                 max_steps=self.max_steps, step_limit=self.steps,
-                                num_threads=self.num_threads,
-                                inputs={("b4lc", "motor_params"): positions.detach().to(torch.float32)})
+                                num_threads=self.num_threads, inputs={("b4lc", "motor_params"): params})
         k1, k2, k3, k4 = self.weights
         out = self._fitness(rollout, k1, k2, k3, k4, self.v_ref)
+        if m > 1:
+            out = out.apply(lambda x: x.to(torch.float64).view(n, m, *x.shape[1:]).nanmean(1),
+                            batch_size=[n])
         out.set("control_steps", torch.full((n,), rollout.shape[1], dtype=torch.int64))
         return out
 
@@ -249,7 +262,8 @@ class PSOTrainer:
             bound_handling=s.bound_handling, vmax_fraction=s.vmax_fraction, seed=self.seed)
         self.problem = MotorPatternProblem(self.base_config, steps=s.steps, time_limit=s.time_limit,
                                            weights=(s.k1, s.k2, s.k3, s.k4), v_ref=s.v_ref,
-                                           num_threads=s.num_threads, compile=self.run["compile"])
+                                           num_threads=s.num_threads, compile=self.run["compile"],
+                                           episodes=s.episodes_per_particle)
         history = None
         if ck is not None:
             self.searcher.load_state_dict(ck["searcher"])

@@ -1,0 +1,107 @@
+# exported from outputs/pso_full/optimized.yaml
+# base preset: configs/controller/hand_tuned.yaml
+# B4LC, hand-tuned: the paper's "non-optimized" baseline. Units: s, rad, N, N m, m/s.
+# Motor patterns set by hand; reflex gains refined by a coarse batched PSO search within ±40 %
+# of hand-set values (the procedure of scripts/tune_reflexes.py: 12 particles x 2 seeds x 12 s).
+# Sign conventions are those of suites/biped.xml (hip_y > 0 extension, ankle_y > 0 plantar-flexion).
+control_timestep: 0.002      # s; must equal the env's control_timestep
+v_ref: 1.2                   # m/s, reference walking speed (paper Section VI-A)
+contact_force: 60.0          # N under heel + toe that counts as ground contact
+
+modes:
+  standing_time: 0.3         # s of quiet standing before walking initiation
+  shift_time: 0.6            # s of weight shift onto the stance leg before the first step
+  first_swing_leg: right
+
+phases:
+  propel_angle: 0.25         # rad thigh angle behind the body that starts propulsion
+  max_propulsion: 0.25       # s; propulsion ends by then if the other leg supports
+  min_swing: 0.15            # s before a swing leg may strike the ground
+  lock_margin: 0.05          # rad before the swing target at which heel strike (Lock Hip) begins
+  landing_offset: 0.0        # m; ground contact is a heel strike only with the foot this far ahead of the CoM
+  max_swing: 0.6             # s; ... or after this long in the air (no endless wait on a foot behind the body)
+
+motor_patterns:
+  # [T_a1, T_a2, A_a, T_h1, T_h2, A_h]: Leg Propel (ankle) and Active Hip Swing (hip).
+  # T1, T2 are fractions of the constant T3; A is a fraction of max_torque (bounds: Eq. (4)).
+  params: [0.2665015297323002, 0.6513406348170595, 0.6471430955440237, 0.35237736961727084, 0.46974016445851097, 0.321543490791199]
+  lp_duration: 0.25          # T3 of Leg Propel, s
+  ahs_duration: 0.35         # T3 of Active Hip Swing, s
+  lp_max_torque: 200.0       # N m (the ankle_y limit)
+  ahs_max_torque: 300.0      # N m (the hip_y limit)
+
+posture:                     # trunk pitch / roll / yaw through the supporting hip(s)
+  pitch_ref: 0.0659
+  kp_pitch: 892.9
+  kd_pitch: 100.0
+  kp_roll: 1500.0
+  kd_roll: 150.0
+  kp_yaw: 300.0
+  kd_yaw: 30.0
+
+foot_placement:              # swing leg: theta = theta0 + c_d d + c_v v (sagittal); XcoM-based (lateral)
+  theta0: 0.07               # cyclic walking ...
+  start_theta0: 0.2          # ... reached from this value (initiation, first steps)
+  ramp_time: 2.0             # s of cyclic walking
+  c_d: 0.0
+  c_v: 0.254
+  kp: 272.3                  # Lock Hip gains
+  kd: 36.8
+  clearance_angle: 0.0       # rad thigh flexion the swing leg reaches at least (0: off)
+  kp_swing: 114.8            # soft guidance towards the target while Active Hip Swing drives
+  kd_swing: 14.5
+  lat_offset: 0.092          # m; lateral placement: swing foot at XcoM + side * lat_offset
+  lat_c_v: 0.0               # extra lateral velocity gain (m per m/s) beyond the XcoM's 1/w0
+  kp_lat: 312.4              # N m per m of lateral foot error
+  kd_lat: 44.1
+  kp_yaw: 100.0
+  kd_yaw: 10.0
+
+knee:
+  acceptance_angle: 0.116    # knee yields a little in weight acceptance
+  stance_angle: 0.08         # knee locking in stabilization
+  kp_stance: 630.3
+  kd_stance: 40.0
+  propel_angle: 0.40
+  kp_propel: 80.0
+  swing_angle: 0.968         # flexion for foot clearance, then extension before landing
+  kp_swing: 157.9
+  kd_swing: 8.0
+  extend_after: 0.25         # s after lift-off the knee starts extending ...
+  extend_ramp: 0.12          # ... over this time, to
+  landing_angle: 0.05        # (knee extension reflex before landing)
+  kp_extend: 337.2
+  kd_extend: 20.0
+
+ankle:
+  swing_foot_pitch: -0.0666  # rad world foot pitch in swing (toe up for heel strike)
+  kp_swing: 80.0
+  kd_swing: 4.0
+  kp_stance: 321.6           # stance ankle stiffness: the CoP rolls heel to toe
+  kd_stance: 20.0
+  kp_roll: 40.0
+  kd_roll: 2.0
+  # Both feet on the ground (standing, weight shift): ankle strategy on the XcoM.
+  standing_gain: 1100.0      # N m per m of XcoM ahead of its target (sagittal)
+  lateral_gain: 3000.0       # N m per m of XcoM beside its target (frontal)
+  standing_offset: -0.05     # m, XcoM target relative to the sole centres (above the ankles)
+  initiation_lean: 0.08      # m further forward during walking initiation
+  weight_shift: 0.3          # fraction of the way from mid-feet to the stance foot
+  initiation_torque: -60.0   # N m dorsi-flexion shared by the feet on the ground in walking initiation
+
+cfv:
+  kind: pi                   # pi | off | path to a learned CFV checkpoint
+  kp: 115.3
+  ki: 54.0
+  max_torque: 60.0
+  update_period: 0.025       # s; a new CFV action every 25 ms, held in between (paper IV-C)
+
+xcom:
+  step_duration: 0.55        # s, nominal step of the ΔXcom reference
+
+holds:                       # passive joints: abdomen z/y/x, then per arm shoulder_y/x, elbow
+  posture: [0.0, 0.0, 0.0, 0.0, 0.1, -0.3, 0.0, -0.1, -0.3]
+  kp_abdomen: 400.0
+  kd_abdomen: 40.0
+  kp_arm: 40.0
+  kd_arm: 4.0
