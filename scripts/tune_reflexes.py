@@ -45,15 +45,17 @@ def get(cfg: dict, key: str):
 
 
 def evaluate(base: dict, gains: torch.Tensor, seeds: int, seconds: float, seed: int,
-             cfv: str | None = None) -> torch.Tensor:
-    """Fitness of each row of ``gains`` [P, G]: mean over ``seeds`` robots of distance + success."""
+             cfv: str | None = None, names: list[str] = GAINS, task: str = "walk",
+             max_height: float | None = None) -> torch.Tensor:
+    """Fitness of each row of ``gains`` [P, G] (the values of ``names``): mean over ``seeds``
+    robots of distance + success."""
     cfg = copy.deepcopy(base)
-    for j, key in enumerate(GAINS):
+    for j, key in enumerate(names):
         section, name = key.split(".")
         cfg[section][name] = gains[:, j].repeat_interleave(seeds).float()[:, None]
     policy = B4LC(cfg, make_cfv(cfg, cfv), compile=True)
-    td = run_episodes(policy, "walk", episodes=len(gains) * seeds, seed=seed, steps=30,
-                      time_limit=seconds)
+    td = run_episodes(policy, task, episodes=len(gains) * seeds, seed=seed, steps=30,
+                      time_limit=seconds, max_height=max_height)
     mask = episode_mask(td)
     last = mask.long().cumsum(1).argmax(1)
     x = td["next", "com"][..., 0]
@@ -71,22 +73,26 @@ def main() -> None:
     p.add_argument("--iterations", type=int, default=40)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--cfv", default=None, help="pi | off (default: the preset's cfv.kind)")
+    p.add_argument("--gains", nargs="+", default=GAINS, help="section.key values to search")
+    p.add_argument("--task", default="walk", choices=["walk", "rough"])
+    p.add_argument("--max-height", type=float, default=None, help="rough only (m)")
     p.add_argument("--output", default="outputs/tune_reflexes/best.json")
     a = p.parse_args()
     base = load_config(a.preset)
-    x0 = torch.tensor([float(get(base, k)) for k in GAINS], dtype=torch.float64)
+    x0 = torch.tensor([float(get(base, k)) for k in a.gains], dtype=torch.float64)
     half = torch.maximum(0.4 * x0.abs(), torch.full_like(x0, 0.05))
     pso = ParticleSwarm(x0 - half, x0 + half, n_particles=a.particles, seed=a.seed, vmax_fraction=0.2,
                         inertia=make_inertia("linear", n_iterations=a.iterations, w_start=0.8, w_end=0.4))
     os.makedirs(os.path.dirname(a.output) or ".", exist_ok=True)
     for it in range(a.iterations):
         t0 = time.time()
-        fitness = evaluate(base, pso.ask(), a.seeds, a.seconds, seed=a.seed + 1000 * (it + 1), cfv=a.cfv)
+        fitness = evaluate(base, pso.ask(), a.seeds, a.seconds, seed=a.seed + 1000 * (it + 1), cfv=a.cfv,
+                           names=a.gains, task=a.task, max_height=a.max_height)
         pso.tell(fitness)
         print(f"iteration {it}: best {float(pso.best_fitness):.2f}, this {float(fitness.max()):.2f} max "
               f"/ {float(fitness.mean()):.2f} mean ({time.time() - t0:.0f} s)", flush=True)
         with open(a.output, "w") as f:
-            json.dump(dict(zip(GAINS, pso.best_position.tolist())), f, indent=1)
+            json.dump(dict(zip(a.gains, pso.best_position.tolist())), f, indent=1)
 
 
 if __name__ == "__main__":

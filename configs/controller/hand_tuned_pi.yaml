@@ -1,6 +1,5 @@
-# exported from outputs/pso_full/optimized.yaml
-# base preset: configs/controller/hand_tuned.yaml
-# B4LC, hand-tuned: the paper's "non-optimized" baseline. Units: s, rad, N, N m, m/s.
+# B4LC, hand-tuned, walking WITH the PI CFV baseline (29/30 flat-ground episodes at 1.24 m/s).
+# hand_tuned.yaml (the paper's non-optimized baseline) walks without CFV. Units: s, rad, N, N m, m/s.
 # Motor patterns set by hand; reflex gains refined by a coarse batched PSO search within ±40 %
 # of hand-set values (the procedure of scripts/tune_reflexes.py: 12 particles x 2 seeds x 12 s).
 # Sign conventions are those of suites/biped.xml (hip_y > 0 extension, ankle_y > 0 plantar-flexion).
@@ -24,7 +23,7 @@ phases:
 motor_patterns:
   # [T_a1, T_a2, A_a, T_h1, T_h2, A_h]: Leg Propel (ankle) and Active Hip Swing (hip).
   # T1, T2 are fractions of the constant T3; A is a fraction of max_torque (bounds: Eq. (4)).
-  params: [0.2665015297323002, 0.6513406348170595, 0.6471430955440237, 0.35237736961727084, 0.46974016445851097, 0.321543490791199]
+  params: [0.3, 0.7, 0.15, 0.2, 0.5, 0.2]
   lp_duration: 0.25          # T3 of Leg Propel, s
   ahs_duration: 0.35         # T3 of Active Hip Swing, s
   lp_max_torque: 200.0       # N m (the ankle_y limit)
