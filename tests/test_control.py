@@ -329,7 +329,7 @@ def test_bad_first_swing_leg():
 
 @pytest.fixture(scope="module")
 def pol():
-    return load_controller("hand_tuned")
+    return load_controller("hand_tuned", cfv="pi")  # every unit active, the PI CFV included
 
 
 @pytest.fixture(scope="module")
@@ -517,7 +517,7 @@ def test_preset_from_yaml_path(tmp_path):
 
 
 def test_cfv_off_gives_no_cfv_torque(batch4):
-    on, off = load_controller("hand_tuned"), load_controller("hand_tuned", cfv="off")
+    on, off = load_controller("hand_tuned", cfv="pi"), load_controller("hand_tuned", cfv="off")
     assert off.cfv is None and on.cfv is not None
     out_on, out_off = _run(on, batch4), _run(off, batch4)
     walking = [2, 3]
@@ -542,7 +542,7 @@ def test_initiation_push_and_cfv_only_in_cyclic_walking(pol, batch4):
 
 
 def test_compiled_controller_matches_eager(batch4):
-    eager, compiled = load_controller("hand_tuned"), load_controller("hand_tuned", compile=True)
+    eager, compiled = load_controller("hand_tuned", cfv="pi"), load_controller("hand_tuned", cfv="pi", compile=True)
     a, b = _run(eager, batch4), _run(compiled, batch4)
     torch.testing.assert_close(b["action"], a["action"], rtol=1e-4, atol=1e-3)
     for k in STATE:

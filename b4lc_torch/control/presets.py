@@ -35,7 +35,8 @@ def load_config(preset: str | Path) -> dict:
 
 def make_cfv(config: dict, kind: str | None = None):
     """The CFV slot module: ``"pi"`` (baseline), ``"off"``, or a learned CFV checkpoint path (.pt)."""
-    kind = str(config["cfv"]["kind"] if kind is None else kind)
+    kind = config["cfv"]["kind"] if kind is None else kind
+    kind = "off" if kind is False else str(kind)  # YAML 1.1 reads an unquoted off as false
     if kind == "off":
         return None
     if kind == "pi":

@@ -91,7 +91,7 @@ ankle:
   initiation_torque: -60.0   # N m dorsi-flexion shared by the feet on the ground in walking initiation
 
 cfv:
-  kind: off                  # pi | off | path to a learned CFV checkpoint
+  kind: "off"                # pi | off | path to a learned CFV checkpoint
   kp: 72.0
   ki: 69.6
   max_torque: 60.0
