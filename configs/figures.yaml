@@ -5,6 +5,7 @@ seed: 0
 controller: hand_tuned  # preset name (configs/controller/*.yaml) or a path to a preset YAML
 compare: null           # optional second preset (e.g. optimized) drawn next to it in Fig. 8
 cfv: null               # pi | off | <learned CFV checkpoint .pt>; null: the preset's cfv.kind
+checkpoint: null        # learned CFV checkpoint (.pt); same as cfv=<path>
 max_height: 0.04        # m, terrain structures (rough only)
 steps: 30               # the env's step_limit (walking steps per episode)
 time_limit: 20.0        # s per episode

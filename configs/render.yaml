@@ -12,6 +12,7 @@ height: 360
 camera: side            # side | back
 output: docs/walk.gif   # .gif or .mp4
 strip: null             # optional PNG path: 8 frames side by side
+compile: true           # torch.compile the controller (the same numbers as evaluate.py)
 
 hydra:
   run:

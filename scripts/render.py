@@ -23,7 +23,7 @@ def main(cfg: DictConfig) -> None:
     from b4lc_torch.render import frame_strip, render_episode, save_video
 
     try:
-        controller = load_controller(preset_argument(cfg), cfv=cfv_argument(cfg))
+        controller = load_controller(preset_argument(cfg), cfv=cfv_argument(cfg), compile=cfg.compile)
     except (ValueError, FileNotFoundError) as e:
         print("error: " + " ".join(str(e).split()), file=sys.stderr)
         sys.exit(2)
