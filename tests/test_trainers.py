@@ -351,3 +351,24 @@ def test_pso_episodes_per_particle_average():
         expected = one[key].to(torch.float64).view(2, 2).nanmean(1)
         torch.testing.assert_close(two[key], expected, equal_nan=True)
     assert torch.equal(two["fell"], one["fell"].to(torch.float64).view(2, 2).mean(1))
+
+
+def test_emrl_common_terrain_relative_returns(tmp_path):
+    """common_terrain: K explorations + the mean policy on one terrain, returns relative to it."""
+    overrides = [o for o in EMRL_TINY if not o.startswith("trainer.episodes")]
+    trainer = make_trainer(make_cfg(tmp_path / "t", *overrides, "trainer.episodes=2",
+                                    "trainer.common_terrain=true"))
+    calls = []
+    run = trainer.problem.run
+
+    def spy(theta, seed, n=None, terrain_seed=None):
+        calls.append((None if theta is None else theta.shape[0], seed, terrain_seed))
+        return run(theta, seed, n, terrain_seed)
+
+    trainer.problem.run = spy
+    trainer.step()
+    assert calls[0][0] == 3 and calls[0][1] == calls[0][2]  # K=2 + the mean policy, one terrain
+    assert trainer.loss.num_episodes == 2
+    assert torch.isfinite(trainer.loss.memory["episode_return"]).all()
+    with pytest.raises(Exception, match="common_terrain"):
+        make_trainer(make_cfg(tmp_path / "bad", *overrides, "trainer.common_terrain=3"))

@@ -64,7 +64,7 @@ __all__ = ["EMRL_KEYS", "EMRLSettings", "ReflexProblem", "EMRLTrainer", "CFVSlot
 EMRL_KEYS = ("name", "episodes", "K", "num_best", "explore_scale", "decay", "min_scale",
              "max_episodes", "reward_gain", "rbf", "output_scale", "max_torque", "init_std",
              "max_height", "steps", "time_limit", "base_controller", "eval_every", "eval_episodes",
-             "plot_group", "num_threads", "converge_tol", "converge_patience")
+             "plot_group", "num_threads", "converge_tol", "converge_patience", "common_terrain")
 EMRL_MUTABLE = ("episodes", "eval_every", "eval_episodes", "plot_group", "num_threads",
                 "converge_tol", "converge_patience")
 RBF_KEYS = ("centers_per_dim", "low", "high", "width_factor")
@@ -117,6 +117,7 @@ class EMRLSettings:
     num_threads: int | None
     converge_tol: float | None = None
     converge_patience: int = 20
+    common_terrain: bool = False
 
     @property
     def updates(self) -> int:
@@ -126,7 +127,9 @@ class EMRLSettings:
     def from_config(cls, t: Mapping[str, Any]) -> EMRLSettings:
         check_keys(t, EMRL_KEYS)
         optional = ("max_episodes", "plot_group", "num_threads", "max_torque", "converge_tol",
-                    "converge_patience")
+                    "converge_patience", "common_terrain")
+        if not isinstance(t.get("common_terrain", False), bool):
+            raise ConfigError(f"trainer.common_terrain: must be true or false, got {t['common_terrain']!r}")
         missing = [k for k in EMRL_KEYS if k not in t and k not in optional]
         if missing:
             raise ConfigError(f"trainer.{missing[0]}: missing setting")
@@ -157,6 +160,7 @@ class EMRLSettings:
             eval_episodes=check_int(t, "eval_episodes", ge=1),
             converge_tol=check_float(t, "converge_tol", gt=0.0, none_ok=True) if "converge_tol" in t else None,
             converge_patience=check_int(t, "converge_patience", ge=1) if "converge_patience" in t else 20,
+            common_terrain=bool(t.get("common_terrain", False)),
             **opt_int)
 
 
@@ -198,15 +202,18 @@ class ReflexProblem:
         self.reward_gain, self.num_threads = reward_gain, num_threads
         self.max_steps = int(math.ceil(time_limit / self.dt - 1e-9)) + 1
 
-    def run(self, theta: torch.Tensor | None, seed: int, n: int | None = None) -> TensorDict:
+    def run(self, theta: torch.Tensor | None, seed: int, n: int | None = None,
+            terrain_seed: int | None = None) -> TensorDict:
         """TensorDict ``[n]``: ``return`` (Eq. (11)/(14)), ``walking_steps``, ``fell``,
-        ``episode_steps`` (valid control steps), ``episode_seconds``."""
+        ``episode_steps`` (valid control steps), ``episode_seconds``. ``terrain_seed``: one
+        terrain for all robots (their initial-state noise still differs)."""
         episode_mask, fell, walking_steps, xcom_return = self._metrics
         n = theta.shape[0] if theta is not None else int(n or 1)
         self.slot.set_episode_theta(theta)
         try:
             rollout = rollout_batch(self.policy, "rough", n, seed, time_limit=self.time_limit,
                                     max_steps=self.max_steps, step_limit=self.steps,
+                                    terrain_seed=terrain_seed,
                                     max_height=self.max_height, num_threads=self.num_threads)
         finally:
             self.slot.set_episode_theta(None)
@@ -278,7 +285,18 @@ class EMRLTrainer:
         t0 = time.perf_counter()
         scale = float(self.loss.explore_scale)
         theta_k = self.loss.explore(s.K)
-        res = self.problem.run(theta_k, episode_seed(self.seed, u, s.K, TRAIN_STREAM))
+        if s.common_terrain:
+            # The K explorations and the mean policy on one terrain; each return is taken
+            # relative to the mean policy's, so that the best-sigma memory ranks policies,
+            # not how kind each episode's terrain was.
+            seed = episode_seed(self.seed, u, s.K + 1, TRAIN_STREAM)
+            both = torch.cat([theta_k, self.net.theta.detach()[None].to(theta_k.dtype)])
+            res = self.problem.run(both, seed, terrain_seed=seed)
+            reference = res["return"][-1]
+            res = res[:-1]
+            res.set("return", res["return"] / reference)
+        else:
+            res = self.problem.run(theta_k, episode_seed(self.seed, u, s.K, TRAIN_STREAM))
         self.loss.add_episodes(theta_k, res["return"])
         diag = self.loss.update()
         seconds = time.perf_counter() - t0

@@ -24,5 +24,7 @@ eval_every: 10             # evaluate the mean policy every N updates (0: never)
 eval_episodes: 1           # robots per evaluation
 plot_group: null           # Fig. 7: episodes per point (null: one point per update; with K=1 try 10)
 num_threads: null          # env stepping threads (null: all cores)
+common_terrain: false      # true: the K episodes of an update share one terrain with a run of the mean
+                           #   policy, returns taken relative to it (the paper: false, raw returns)
 converge_tol: null         # stop once theta moved less than this (max-norm) in each of the last
 converge_patience: 20      #   converge_patience updates (Algorithm 1's theta_{e+1} = theta_e); null: never
