@@ -74,8 +74,9 @@ class BipedEnv(EnvBase):
 
     Each step reports the observations of :data:`OBS_DIMS` (``time`` is the time since the
     episode start, ``step_count`` the heel strikes so far), a reward, and ``terminated`` on a
-    fall, a stall (see :class:`suites.biped.Biped`) or diverging physics (non-finite state, MuJoCo's own reset of an unstable simulation, or a
-    speed above :data:`MAX_SPEED`), ``truncated`` on the time or step limit. ``env.physics[i]``
+    fall, a stall (see :class:`suites.biped.Biped`) or diverging physics (non-finite state,
+    MuJoCo's own reset of an unstable simulation, or a speed above :data:`MAX_SPEED`),
+    ``truncated`` on the time or step limit. ``env.physics[i]``
     is robot i's dm_control ``Physics`` (for rendering, or to push the robot; see
     :class:`PhysicsView`).
 

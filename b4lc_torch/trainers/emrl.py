@@ -26,7 +26,6 @@ Fig. 7 is drawn (``fig7_emrl.png``).
 from __future__ import annotations
 
 import logging
-import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -200,7 +199,6 @@ class ReflexProblem:
         self.dt = float(controller_config["control_timestep"])
         self.steps, self.time_limit, self.max_height = steps, time_limit, max_height
         self.reward_gain, self.num_threads = reward_gain, num_threads
-        self.max_steps = int(math.ceil(time_limit / self.dt - 1e-9)) + 1
 
     def run(self, theta: torch.Tensor | None, seed: int, n: int | None = None,
             terrain_seed: int | None = None) -> TensorDict:
@@ -212,8 +210,7 @@ class ReflexProblem:
         self.slot.set_episode_theta(theta)
         try:
             rollout = rollout_batch(self.policy, "rough", n, seed, time_limit=self.time_limit,
-                                    max_steps=self.max_steps, step_limit=self.steps,
-                                    terrain_seed=terrain_seed,
+                                    step_limit=self.steps, terrain_seed=terrain_seed,
                                     max_height=self.max_height, num_threads=self.num_threads)
         finally:
             self.slot.set_episode_theta(None)

@@ -198,7 +198,6 @@ class MotorPatternProblem:
         self.steps, self.time_limit, self.weights, self.v_ref = steps, time_limit, weights, v_ref
         self.num_threads, self.task, self.episodes = num_threads, task, int(episodes)
         self.dt = float(controller_config["control_timestep"])
-        self.max_steps = int(math.ceil(time_limit / self.dt - 1e-9)) + 1
         self.policy = B4LC(controller_config, cfv=None, compile=compile)
 
     def evaluate(self, positions: torch.Tensor, seed: int) -> TensorDict:
@@ -210,8 +209,8 @@ class MotorPatternProblem:
         n, m = positions.shape[0], self.episodes
         params = positions.detach().to(torch.float32).repeat_interleave(m, dim=0)
         rollout = rollout_batch(self.policy, self.task, n * m, seed, time_limit=self.time_limit,
-                                max_steps=self.max_steps, step_limit=self.steps,
-                                num_threads=self.num_threads, inputs={("b4lc", "motor_params"): params})
+                                step_limit=self.steps, num_threads=self.num_threads,
+                                inputs={("b4lc", "motor_params"): params})
         k1, k2, k3, k4 = self.weights
         out = self._fitness(rollout, k1, k2, k3, k4, self.v_ref)
         if m > 1:
