@@ -25,9 +25,10 @@ __all__ = ["EPISODE_KEYS", "SUMMARY_KEYS", "TABLE1_KEYS", "actuator_limits", "ro
            "run_episodes", "summarise", "format_table", "table1_comparison", "format_table1", "write_table1_csv"]
 
 EPISODE_KEYS = ("seed", "steps", "fell", "mean_speed", "velocity_deviation_pct",
-                "ankle_torque_per_cycle", "hip_torque_per_cycle", "xcom_deviation_per_cycle")
+                "ankle_torque_per_cycle", "hip_torque_per_cycle", "xcom_deviation_per_cycle",
+                "flight_fraction")
 SUMMARY_KEYS = ("success_rate", "mean_speed", "velocity_deviation_pct", "ankle_torque_per_cycle",
-                "hip_torque_per_cycle", "xcom_deviation_per_cycle")
+                "hip_torque_per_cycle", "xcom_deviation_per_cycle", "flight_fraction")
 
 
 @functools.lru_cache(maxsize=1)
@@ -125,13 +126,15 @@ def summarise(td: TensorDictBase, seed: int = 0, steps: int = 30, v_ref: float =
     CoM speed over walking steps 5-30, :func:`fitness.mean_speed`), ``velocity_deviation_pct``
     (first 10 s of cyclic walking) and the per-cycle ``ankle_torque_per_cycle``,
     ``hip_torque_per_cycle`` (N m, torques clipped to ``limits``, default the actuator limits)
-    and ``xcom_deviation_per_cycle`` (m) of Table I. Summary: ``success_rate`` (fraction with
+    and ``xcom_deviation_per_cycle`` (m) of Table I, and ``flight_fraction`` (share of cyclic
+    walking with no foot on the ground, :func:`fitness.flight_fraction`). Summary: ``success_rate`` (fraction with
     ``steps`` walking steps and no fall) and the NaN-skipping mean of each metric.
     """
     limits = actuator_limits() if limits is None else limits
     s_w, fell = F.walking_steps(td), F.fell(td)
     t1 = F.table1(td, v_ref=v_ref, limits=limits)
     speed = F.mean_speed(td, first_step=5, last_step=steps)
+    flight = F.flight_fraction(td)
     success = (s_w >= steps) & ~fell
     episodes = []
     for i in range(td.batch_size[0]):
@@ -140,6 +143,7 @@ def summarise(td: TensorDictBase, seed: int = 0, steps: int = 30, v_ref: float =
             "mean_speed": _value(speed[i]),
             **{k: _value(t1[k][i]) for k in ("velocity_deviation_pct", "ankle_torque_per_cycle",
                                              "hip_torque_per_cycle", "xcom_deviation_per_cycle")},
+            "flight_fraction": _value(flight[i]),
         })
     summary = {"success_rate": float(success.float().mean())}
     for k in SUMMARY_KEYS[1:]:
@@ -154,18 +158,20 @@ def format_table(result: dict) -> str:
         return format("-" if v is None else format(v, fmt.lstrip("0123456789")), f">{width or 0}")
 
     head = (f"{'seed':>5} {'steps':>5} {'fell':>5} {'speed':>7} {'vdev%':>7} "
-            f"{'ankle/cyc':>10} {'hip/cyc':>10} {'dXcom/cyc':>10}")
+            f"{'ankle/cyc':>10} {'hip/cyc':>10} {'dXcom/cyc':>10} {'flight':>6}")
     lines = [head, "-" * len(head)]
     for e in result["episodes"]:
         lines.append(f"{e['seed']:>5} {e['steps']:>5} {str(e['fell']):>5} {f(e['mean_speed'], '7.3f')} "
                      f"{f(e['velocity_deviation_pct'], '7.2f')} {f(e['ankle_torque_per_cycle'], '10.1f')} "
-                     f"{f(e['hip_torque_per_cycle'], '10.1f')} {f(e['xcom_deviation_per_cycle'], '10.3f')}")
+                     f"{f(e['hip_torque_per_cycle'], '10.1f')} {f(e['xcom_deviation_per_cycle'], '10.3f')} "
+                     f"{f(e['flight_fraction'], '6.2f')}")
     s = result["summary"]
     lines.append("-" * len(head))
     lines.append(f"success rate {s['success_rate']:.2f} | mean speed {f(s['mean_speed'], '.3f')} m/s | "
                  f"velocity deviation {f(s['velocity_deviation_pct'], '.2f')} % | ankle "
                  f"{f(s['ankle_torque_per_cycle'], '.1f')} N m/cycle | hip {f(s['hip_torque_per_cycle'], '.1f')} "
-                 f"N m/cycle | dXcom {f(s['xcom_deviation_per_cycle'], '.3f')} m/cycle")
+                 f"N m/cycle | dXcom {f(s['xcom_deviation_per_cycle'], '.3f')} m/cycle | flight "
+                 f"{f(s['flight_fraction'], '.2f')}")
     return "\n".join(lines)
 
 

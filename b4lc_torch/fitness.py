@@ -140,6 +140,18 @@ def lock_hip_torque(td: TensorDictBase) -> torch.Tensor:
     return td.get(("b4lc", "lock_hip_torque")).abs().sum(-1)
 
 
+def flight_fraction(td: TensorDictBase, force: float = 1.0) -> torch.Tensor:
+    """``[B]`` fraction of the episode's cyclic-walking rows in which neither foot touches the
+    ground (heel + toe normal force of both feet below ``force`` N, ``("next", "foot_force")``).
+
+    0 for walking (a foot is always down); a run has flight phases. NaN without cyclic walking.
+    """
+    load = td.get(("next", "foot_force"))
+    load = load.view(*load.shape[:-1], 2, 2).sum(-1)
+    airborne = (load < force).all(-1)
+    return _masked_mean(airborne.to(torch.float32), episode_mask(td) & cyclic_walking(td))
+
+
 def _masked_sum(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     return torch.where(mask, x, torch.zeros((), dtype=x.dtype, device=x.device)).sum(1)
 

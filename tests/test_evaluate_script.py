@@ -8,9 +8,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "scripts" / "evaluate.py"
 EPISODE_KEYS = {"seed", "steps", "fell", "mean_speed", "velocity_deviation_pct",
-                "ankle_torque_per_cycle", "hip_torque_per_cycle", "xcom_deviation_per_cycle"}
+                "ankle_torque_per_cycle", "hip_torque_per_cycle", "xcom_deviation_per_cycle", "flight_fraction"}
 SUMMARY_KEYS = {"success_rate", "mean_speed", "velocity_deviation_pct", "ankle_torque_per_cycle",
-                "hip_torque_per_cycle", "xcom_deviation_per_cycle"}
+                "hip_torque_per_cycle", "xcom_deviation_per_cycle", "flight_fraction"}
 
 
 def run(tmp_path, *overrides):

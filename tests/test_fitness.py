@@ -123,6 +123,23 @@ def test_f4_mean_lock_hip_torque_both_legs():
     assert F.fitness_terms(td)["f4"].item() == pytest.approx(4.0)
 
 
+def test_flight_fraction_counts_cyclic_rows_with_no_foot_down():
+    td = make_td(B=2, T=20, dt=0.002)
+    force = torch.zeros(2, 20, 4)
+    force[:, :, 0] = 500.0                     # left heel down throughout ...
+    force[0, 10:15, 0] = 0.0                   # ... but robot 0 flies for 5 rows
+    force[0, 12, 3] = 0.5                      # a touch below the threshold is still flight
+    td["next", "foot_force"] = force
+    td["next", "b4lc", "mode"][:, :4] = INITIATION  # not cyclic walking: not counted
+    end_at(td, 1, 9, terminated=False)
+    force[1, 10:] = 0.0                        # robot 1's rows after its episode: ignored
+    out = F.flight_fraction(td)
+    assert out[0].item() == pytest.approx(5 / 16)
+    assert out[1].item() == 0.0
+    td["next", "b4lc", "mode"][:] = INITIATION
+    assert torch.isnan(F.flight_fraction(td)).all()
+
+
 def test_fitness_eq5_weights_and_signs():
     td = make_td(B=3, T=40, dt=0.025)
     td["next", "step_count"][:] = torch.tensor([5.0, 5.0, 10.0])[:, None, None]

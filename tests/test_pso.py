@@ -223,3 +223,41 @@ def test_nan_fitness_is_never_a_best():
 
     pso.tell(torch.full((4,), float("nan")))
     assert pso.best_fitness == 1.0 and torch.equal(pso.best_position, x[1])
+
+
+def test_reevaluate_best_averages_and_hands_over_the_global_best():
+    pso = ParticleSwarm([0.0], [1.0], n_particles=3, seed=0)
+    pso.reevaluate_best(torch.tensor([1.0]))          # nothing evaluated yet: no-op
+    assert pso.best_particle() is None and pso.best_fitness.item() == -math.inf
+    pso.tell(torch.tensor([1.0, 9.0, 4.0]))           # particle 1 had a lucky episode
+    assert pso.best_particle() == 1 and pso.best_fitness.item() == 9.0
+    lucky = pso.swarm["best_position"][1].clone()
+    pso.reevaluate_best(torch.tensor([3.0, 3.0]))     # (9 + 3 + 3) / 3 = 5: still the best
+    assert pso.best_fitness.item() == pytest.approx(5.0)
+    assert pso.swarm["best_count"][1].item() == 3
+    assert torch.equal(pso.best_position, lucky)
+    pso.reevaluate_best(torch.tensor([1.0, float("nan")]))  # NaN counts as -inf: averaged down
+    assert pso.best_particle() != 1
+    assert torch.equal(pso.best_position, pso.swarm["best_position"][pso.best_particle()])
+    assert pso.best_fitness.item() == pso.swarm["best_fitness"].max().item()
+
+
+def test_reevaluated_swarm_resumes_exactly(tmp_path):
+    def run(pso, n):
+        for _ in range(n):
+            x = pso.ask()
+            if pso.best_particle() is not None:   # noisy re-evaluation of B_g, seeded by the iteration
+                g = torch.Generator().manual_seed(pso.iteration)
+                pso.reevaluate_best(neg_sphere(pso.best_position[None])
+                                    + torch.randn(2, generator=g, dtype=torch.float64))
+            pso.tell(neg_sphere(x))
+    full = make(seed=3)
+    run(full, 20)
+    first = make(seed=3)
+    run(first, 8)
+    torch.save(first.state_dict(), tmp_path / "pso.pt")
+    resumed = make(seed=3)
+    resumed.load_state_dict(torch.load(tmp_path / "pso.pt"))
+    run(resumed, 12)
+    assert_same_state(full, resumed)
+    assert int(full.swarm["best_count"].max()) > 1

@@ -353,6 +353,29 @@ def test_pso_episodes_per_particle_average():
     assert torch.equal(two["fell"], one["fell"].to(torch.float64).view(2, 2).mean(1))
 
 
+def test_pso_reevaluation_episodes_follow_the_particles():
+    """reevaluate_best=R: R more robots run the global best after the particles' robots."""
+    kwargs = dict(steps=30, time_limit=1.2, weights=(1.0, 1.0, 5.0, 0.02), v_ref=1.2)
+    problem = pso_mod.MotorPatternProblem(load_config("hand_tuned"), **kwargs)
+    pos = torch.tensor([[0.3, 0.7, 0.2, 0.2, 0.5, 0.2], [0.1, 0.8, 0.9, 0.3, 0.6, 0.9]])
+    best = torch.tensor([0.2, 0.6, 0.5, 0.1, 0.6, 0.3])
+    particles, best_f = problem.evaluate_with_best(pos, 5, best, 2)
+    alone = problem.evaluate(torch.cat([pos, best.expand(2, -1)]), 5)
+    assert particles.batch_size == (2,) and best_f.shape == (2,)
+    torch.testing.assert_close(particles["fitness"], alone["fitness"][:2])
+    torch.testing.assert_close(best_f, alone["fitness"][2:].to(torch.float64))
+
+
+def test_pso_trainer_reevaluates_the_global_best(tmp_path):
+    trainer = make_trainer(make_cfg(tmp_path / "r", *PSO_TINY, "trainer.iterations=3",
+                                    "trainer.reevaluate_best=2"))
+    trainer.train()
+    rows = read_rows(tmp_path / "r" / "pso.csv")
+    assert [int(r["best_evaluations"]) for r in rows][0] == 1   # iteration 0: nothing to re-run
+    holder = trainer.searcher.best_particle()
+    assert int(trainer.searcher.swarm["best_count"][holder]) == int(rows[-1]["best_evaluations"])
+
+
 def test_emrl_common_terrain_relative_returns(tmp_path):
     """common_terrain: K explorations + the mean policy on one terrain, returns relative to it."""
     overrides = [o for o in EMRL_TINY if not o.startswith("trainer.episodes")]

@@ -45,8 +45,14 @@ class WalkingPhases(nn.Module):
       * leg swing -> heel strike: after ``min_swing`` s once the thigh is within
         ``lock_margin`` of its target, or when the Active Hip Swing pattern has ended;
       * leg swing / heel strike -> weight acceptance: foot contact after ``min_swing`` s with the
-        foot at least ``landing_offset`` m ahead of the centre of mass (a scuffing toe behind the
-        body does not end the swing), or any contact once ``max_swing`` s have passed.
+        foot at least ``landing_offset`` m ahead of the centre of mass, or any contact once
+        ``max_swing`` s have passed. A negative ``landing_offset`` (the presets: -0.2 m) lets a
+        foot that meets raised ground early, under or just behind the body, land there: the
+        "lowering strategy" of human stumble recovery (Eng et al. 1994), after which the other
+        leg swings to catch the body. Waiting for the foot to get ahead instead left the body
+        pivoting over a foot stuck on a bump, the main cause of falls on rough ground
+        (hand_tuned_pi on 4 cm bumps: 10/30 -> 17/30 episodes). Only a toe scuffing far behind
+        the body does not end the swing.
     """
 
     def __init__(self, propel_angle: float, max_propulsion: float, min_swing: float,

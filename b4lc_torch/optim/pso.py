@@ -22,6 +22,10 @@ Conventions
   components; ``"reflect"`` mirrors the position back inside (any number of
   times, so it holds for arbitrarily large steps) and inverts the velocity
   component when the number of reflections is odd.
+* Noisy fitness: :meth:`ParticleSwarm.reevaluate_best` averages further evaluations of the
+  global best B_g into its fitness (a personal best then holds the mean of all its
+  evaluations, ``best_count`` of them). A lucky single evaluation is averaged down and loses
+  B_g to a better-verified particle, so the best-so-far fitness may decrease.
 * All randomness comes from one ``torch.Generator`` seeded from ``seed``; the
   same seed gives a bit-identical trajectory, and :meth:`state_dict` /
   :meth:`load_state_dict` resume it exactly.
@@ -241,6 +245,7 @@ class ParticleSwarm:
                 "velocity": velocity,
                 "best_position": position.clone(),
                 "best_fitness": unevaluated.clone(),
+                "best_count": torch.zeros(n_particles, dtype=DTYPE),
                 "fitness": unevaluated,
             },
             batch_size=[n_particles],
@@ -294,6 +299,7 @@ class ParticleSwarm:
         improved = f > s["best_fitness"]
         s["best_fitness"] = torch.where(improved, f, s["best_fitness"])
         s["best_position"] = torch.where(improved[:, None], s["position"], s["best_position"])
+        s["best_count"] = torch.where(improved, torch.ones_like(f), s["best_count"])
         s["fitness"] = f
         k = int(torch.argmax(s["best_fitness"]))
         if s["best_fitness"][k] > self._global_best_fitness:
@@ -302,6 +308,29 @@ class ParticleSwarm:
 
         self._move()
         self._iteration += 1
+
+    def best_particle(self) -> int | None:
+        """Index of the particle whose personal best is B_g (``None`` before any finite fitness)."""
+        if not torch.isfinite(self._global_best_fitness):
+            return None
+        return int(torch.argmax(self._swarm["best_fitness"]))
+
+    def reevaluate_best(self, fitness: Tensor) -> None:
+        """Average new evaluations ``fitness`` [R] of B_g (the personal best of
+        :meth:`best_particle`) into its fitness, then make B_g the best personal best again.
+        Call it between an ``ask()`` and its ``tell()``; it uses no randomness."""
+        k = self.best_particle()
+        f = torch.as_tensor(fitness, dtype=DTYPE, device="cpu").reshape(-1)
+        if k is None or f.numel() == 0:
+            return
+        f = torch.where(torch.isnan(f), -math.inf, f)
+        s = self._swarm
+        n = s["best_count"][k]
+        s["best_fitness"][k] = (s["best_fitness"][k] * n + f.sum()) / (n + f.numel())
+        s["best_count"][k] = n + f.numel()
+        j = int(torch.argmax(s["best_fitness"]))
+        self._global_best_fitness = s["best_fitness"][j].clone()
+        self._global_best_position = s["best_position"][j].clone()
 
     def _move(self) -> None:
         """Eq. (2) with Rand1/Rand2 drawn per particle and per dimension in [0, 1),
@@ -352,8 +381,11 @@ class ParticleSwarm:
         if not (torch.equal(lower, self._lower) and torch.equal(upper, self._upper)):
             raise ValueError("state_dict lower/upper bounds differ from this optimiser's bounds")
         n, d = self.n_particles, self.dim
-        shapes = {"position": (n, d), "velocity": (n, d), "best_position": (n, d), "best_fitness": (n,), "fitness": (n,)}
-        swarm = state["swarm"]
+        shapes = {"position": (n, d), "velocity": (n, d), "best_position": (n, d), "best_fitness": (n,),
+                  "best_count": (n,), "fitness": (n,)}
+        swarm = dict(state["swarm"])
+        if "best_count" not in swarm:  # checkpoints from before re-evaluation: one evaluation each
+            swarm["best_count"] = torch.isfinite(torch.as_tensor(swarm["best_fitness"])).to(DTYPE)
         for key, shape in shapes.items():
             got = tuple(swarm[key].shape) if key in swarm else None
             if got != shape:

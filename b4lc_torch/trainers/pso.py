@@ -9,7 +9,9 @@ Three parts, kept apart as in EvoTorch:
   the controller as the per-robot input ``("b4lc", "motor_params")`` ``[N, 6]``, set once on the
   reset tensordict: ``step_mdp`` carries it from step to step (it is neither an env output nor
   a ``"next"`` entry, so it stays at the root). Fitness: :func:`b4lc_torch.fitness.fitness`
-  (Eqs. (5)-(9)).
+  (Eqs. (5)-(9)). ``reevaluate_best`` R > 0 adds R episodes of the swarm's global best to each
+  iteration's batch, averaged into its fitness (noisy fitness: see
+  :meth:`~b4lc_torch.optim.ParticleSwarm.reevaluate_best`).
 * **searcher** -- :class:`~b4lc_torch.optim.ParticleSwarm` (ask / tell), inertia
   :class:`~b4lc_torch.optim.SwitchInertia` (global search, then local search from
   ``switch_iteration`` on, Section V-A).
@@ -66,12 +68,12 @@ __all__ = ["PSO_KEYS", "PSOSettings", "MotorPatternProblem", "PSOTrainer", "epis
 PSO_KEYS = ("name", "n_particles", "iterations", "switch_iteration", "w_global", "w_local", "c1",
             "c2", "vmax_fraction", "bound_handling", "k1", "k2", "k3", "k4", "v_ref", "bounds",
             "steps", "time_limit", "base_controller", "export_preset", "num_threads",
-            "episodes_per_particle")
+            "episodes_per_particle", "reevaluate_best")
 #: Settings a resumed run may change (the rest must match the checkpoint).
 PSO_MUTABLE = ("iterations", "export_preset", "num_threads")
 PSO_COLUMNS = (["iteration", "best_so_far", "mean", "min", "max", "std", "iteration_best",
                 "n_finite", "inertia", "mean_walking_steps", "max_walking_steps", "fell",
-                "mean_f1", "mean_f2", "mean_f3", "mean_f4", "control_steps", "seconds"]
+                "mean_f1", "mean_f2", "mean_f3", "mean_f4", "best_evaluations", "control_steps", "seconds"]
                + [f"best_{n}" for n in PARAM_NAMES])
 
 
@@ -102,11 +104,12 @@ class PSOSettings:
     export_preset: str | None
     num_threads: int | None
     episodes_per_particle: int = 1
+    reevaluate_best: int = 0
 
     @classmethod
     def from_config(cls, t: Mapping[str, Any]) -> PSOSettings:
         check_keys(t, PSO_KEYS)
-        optional = ("export_preset", "num_threads", "episodes_per_particle")
+        optional = ("export_preset", "num_threads", "episodes_per_particle", "reevaluate_best")
         missing = [k for k in PSO_KEYS if k not in t and k not in optional]
         if missing:
             raise ConfigError(f"trainer.{missing[0]}: missing setting")
@@ -133,7 +136,9 @@ class PSOSettings:
             steps=check_int(t, "steps", ge=1), time_limit=check_float(t, "time_limit", gt=0.0),
             base_controller=resolve_preset(base), export_preset=export, num_threads=num_threads,
             episodes_per_particle=(check_int(t, "episodes_per_particle", ge=1)
-                                   if t.get("episodes_per_particle") is not None else 1))
+                                   if t.get("episodes_per_particle") is not None else 1),
+            reevaluate_best=(check_int(t, "reevaluate_best", ge=0)
+                             if t.get("reevaluate_best") is not None else 0))
 
 
 def _check_bounds(bounds: Any) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -206,18 +211,28 @@ class MotorPatternProblem:
         ``f1``..``f4``, ``walking_steps``, ``fell``, ...) plus ``"control_steps"``. With
         ``episodes`` m > 1, particle p runs robots ``p*m .. p*m+m-1`` and every entry is the
         mean over its m episodes (``fell``: the fraction that fell)."""
+        return self.evaluate_with_best(positions, seed)[0]
+
+    def evaluate_with_best(self, positions: torch.Tensor, seed: int, best: torch.Tensor | None = None,
+                           best_episodes: int = 0) -> tuple[TensorDict, torch.Tensor]:
+        """:meth:`evaluate`, plus ``best_episodes`` further episodes of the position ``best``
+        [6] in the same batched env (robots after the particles'): ``(particles, best_fitness
+        [best_episodes])``, for :meth:`~b4lc_torch.optim.ParticleSwarm.reevaluate_best`."""
         n, m = positions.shape[0], self.episodes
         params = positions.detach().to(torch.float32).repeat_interleave(m, dim=0)
-        rollout = rollout_batch(self.policy, self.task, n * m, seed, time_limit=self.time_limit,
+        if best_episodes:
+            params = torch.cat([params, best.detach().to(torch.float32).expand(best_episodes, -1)])
+        rollout = rollout_batch(self.policy, self.task, len(params), seed, time_limit=self.time_limit,
                                 step_limit=self.steps, num_threads=self.num_threads,
                                 inputs={("b4lc", "motor_params"): params})
         k1, k2, k3, k4 = self.weights
         out = self._fitness(rollout, k1, k2, k3, k4, self.v_ref)
+        best_fitness, out = out["fitness"][n * m:].to(torch.float64), out[:n * m]
         if m > 1:
             out = out.apply(lambda x: x.to(torch.float64).view(n, m, *x.shape[1:]).nanmean(1),
                             batch_size=[n])
         out.set("control_steps", torch.full((n,), rollout.shape[1], dtype=torch.int64))
-        return out
+        return out, best_fitness
 
 
 # ---------------------------------------------------------------------------- trainer
@@ -284,8 +299,12 @@ class PSOTrainer:
         t0 = time.perf_counter()
         inertia = self.inertia(it)  # the omega this tell() uses
         positions = self.searcher.ask()
-        result = self.problem.evaluate(positions, episode_seed(self.seed, it, s.n_particles))
+        holder = self.searcher.best_particle()
+        n_best = 0 if holder is None else s.reevaluate_best
+        result, best_f = self.problem.evaluate_with_best(
+            positions, episode_seed(self.seed, it, s.n_particles), self.searcher.best_position, n_best)
         f = result["fitness"].to(torch.float64)
+        self.searcher.reevaluate_best(best_f)  # before tell: the episodes ran the current B_g
         self.searcher.tell(f)
         st = _stats(f)
         best = self.searcher.best_position.tolist()
@@ -296,6 +315,7 @@ class PSOTrainer:
                "max_walking_steps": float(result["walking_steps"].max()),
                "fell": int(result["fell"].sum()),
                **{f"mean_{k}": _nanmean(result[k]) for k in ("f1", "f2", "f3", "f4")},
+               "best_evaluations": int(self.searcher.swarm["best_count"][self.searcher.best_particle()]),
                "control_steps": int(result["control_steps"][0]),
                "seconds": time.perf_counter() - t0,
                **{f"best_{n}": v for n, v in zip(PARAM_NAMES, best)}}

@@ -1,5 +1,6 @@
 # B4LC, hand-tuned: the paper's "non-optimized" baseline. Units: s, rad, N, N m, m/s.
-# Motor patterns set by hand; the gait walks on flat ground WITHOUT the CFV reflex (the paper's
+# Motor patterns set by hand (T_h2 = 0.7 keeps the mean speed at 1.34 m/s, within 15 % of V_ref);
+# the gait walks on flat ground WITHOUT the CFV reflex (the paper's
 # flat-ground setting, Sec. V-A / VI-A), its reflex gains refined by a batched PSO search within
 # ±40 % of hand_tuned_pi's values: python scripts/tune_reflexes.py --preset <this, before> --cfv off
 # --particles 16 --seeds 2 --seconds 12 --iterations 30 (seed 0). hand_tuned_pi.yaml is the gait
@@ -19,13 +20,13 @@ phases:
   max_propulsion: 0.25       # s; propulsion ends by then if the other leg supports
   min_swing: 0.15            # s before a swing leg may strike the ground
   lock_margin: 0.05          # rad before the swing target at which heel strike (Lock Hip) begins
-  landing_offset: 0.0        # m; ground contact is a heel strike only with the foot this far ahead of the CoM
+  landing_offset: -0.2       # m; contact lands the foot unless it is further than this behind the CoM (see phases.py)
   max_swing: 0.6             # s; ... or after this long in the air (no endless wait on a foot behind the body)
 
 motor_patterns:
   # [T_a1, T_a2, A_a, T_h1, T_h2, A_h]: Leg Propel (ankle) and Active Hip Swing (hip).
   # T1, T2 are fractions of the constant T3; A is a fraction of max_torque (bounds: Eq. (4)).
-  params: [0.3, 0.7, 0.5, 0.2, 0.5, 0.2]
+  params: [0.3, 0.7, 0.5, 0.2, 0.7, 0.2]
   lp_duration: 0.25          # T3 of Leg Propel, s
   ahs_duration: 0.35         # T3 of Active Hip Swing, s
   lp_max_torque: 200.0       # N m (the ankle_y limit)

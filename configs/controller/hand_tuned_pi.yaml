@@ -17,7 +17,7 @@ phases:
   max_propulsion: 0.25       # s; propulsion ends by then if the other leg supports
   min_swing: 0.15            # s before a swing leg may strike the ground
   lock_margin: 0.05          # rad before the swing target at which heel strike (Lock Hip) begins
-  landing_offset: 0.0        # m; ground contact is a heel strike only with the foot this far ahead of the CoM
+  landing_offset: -0.2       # m; contact lands the foot unless it is further than this behind the CoM (see phases.py)
   max_swing: 0.6             # s; ... or after this long in the air (no endless wait on a foot behind the body)
 
 motor_patterns:

@@ -2,7 +2,7 @@
 # base preset: configs/controller/hand_tuned.yaml
 # B4LC with the PSO-optimized motor patterns (python scripts/train.py trainer=pso seed=0
 # trainer.episodes_per_particle=2 trainer.k3=50 trainer.time_limit=20, 200 x 20, 37.5 min);
-# every other value is hand_tuned's. The cfv section holds PI gains searched for this gait on 4 cm
+# every other value is hand_tuned's (landing_offset: -0.2 set in all presets after that run). The cfv section holds PI gains searched for this gait on 4 cm
 # rough ground (scripts/tune_reflexes.py --cfv pi --gains cfv.kp cfv.ki cfv.max_torque --task rough
 # --max-height 0.04 --particles 12 --seeds 2 --seconds 15 --iterations 10, around kp 15, ki 5,
 # max 30): the PI baseline of the EM-RL comparison. Units: s, rad, N, N m, m/s.
@@ -21,7 +21,7 @@ phases:
   max_propulsion: 0.25       # s; propulsion ends by then if the other leg supports
   min_swing: 0.15            # s before a swing leg may strike the ground
   lock_margin: 0.05          # rad before the swing target at which heel strike (Lock Hip) begins
-  landing_offset: 0.0        # m; ground contact is a heel strike only with the foot this far ahead of the CoM
+  landing_offset: -0.2       # m; contact lands the foot unless it is further than this behind the CoM (see phases.py)
   max_swing: 0.6             # s; ... or after this long in the air (no endless wait on a foot behind the body)
 
 motor_patterns:

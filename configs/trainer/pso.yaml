@@ -26,6 +26,8 @@ bounds:                    # search space, Eq. (4): [lower, upper]
   A_h: [0.0, 1.0]
 steps: 30                  # walking steps that end an episode as a success (or a fall ends it)
 episodes_per_particle: 1   # episodes (noise seeds) averaged per particle; 1 = the paper's single test
+reevaluate_best: 0         # further episodes of the global best per iteration, averaged into its fitness
+                           #   (0 = the paper; >0 keeps one lucky episode from leading the swarm)
 time_limit: 25.0           # s, safety net for a robot that neither falls nor walks
 base_controller: hand_tuned   # preset name (configs/controller/<name>.yaml) or a .yaml path
 export_preset: null        # also write the result here, e.g. configs/controller/optimized.yaml (used by trainer=emrl)
