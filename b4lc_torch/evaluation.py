@@ -9,6 +9,7 @@ preset;
 """
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 from pathlib import Path
@@ -21,7 +22,7 @@ from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control.presets import load_controller
 from b4lc_torch.envs import make_env
 
-__all__ = ["EPISODE_KEYS", "SUMMARY_KEYS", "TABLE1_KEYS", "actuator_limits", "rollout_batch",
+__all__ = ["EPISODE_KEYS", "torch_threads", "SUMMARY_KEYS", "TABLE1_KEYS", "actuator_limits", "rollout_batch",
            "run_episodes", "summarise", "format_table", "table1_comparison", "format_table1", "write_table1_csv"]
 
 EPISODE_KEYS = ("seed", "steps", "fell", "mean_speed", "velocity_deviation_pct",
@@ -44,6 +45,22 @@ def actuator_limits() -> tuple[torch.Tensor, torch.Tensor]:
     return r[:, 0].clone(), r[:, 1].clone()
 
 
+@contextlib.contextmanager
+def torch_threads(n: int = 1):
+    """Run the block with ``torch.set_num_threads(n)``, then restore the previous count.
+
+    The controller's tensors are a few rows per robot: torch's intra-op worker threads gain
+    nothing on them and only compete for the cores with the threads on which MuJoCo steps the
+    robots (about 8 % of a PSO evaluation's wall time on 2 cores).
+    """
+    previous = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)
+
+
 def rollout_batch(policy: B4LC, task: str = "walk", num_envs: int = 1, seed: int = 0, *,
                   time_limit: float = 40.0, max_steps: int | None = None,
                   inputs: dict | None = None, **env_kwargs) -> TensorDictBase:
@@ -61,7 +78,7 @@ def rollout_batch(policy: B4LC, task: str = "walk", num_envs: int = 1, seed: int
     max_steps = math.ceil(time_limit / dt - 1e-9) + 1 if max_steps is None else int(max_steps)
     rows = []
     try:
-        with torch.no_grad():
+        with torch.no_grad(), torch_threads(1):
             # One episode per robot and no auto-reset: the zero (standing) controller state is
             # set here once, which is what the policy's primer would do at each reset.
             td = env.reset().update(policy.state_spec(env.batch_size).zero())

@@ -34,6 +34,7 @@ from torchrl.envs.utils import step_mdp
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 import suites  # noqa: E402
 from b4lc_torch.envs import make_env  # noqa: E402
+from b4lc_torch.evaluation import torch_threads  # noqa: E402
 
 ROLLOUT_BATCH = 32
 # Falls, stalls and the time limit switched off: dm_control auto-resets (c) and the batched env
@@ -184,20 +185,20 @@ def bench_policy(policy_factory, task: str, n: int, steps: int, seed: int, repea
 
     def run():
         td = box["td"]
-        with torch.no_grad():
+        with torch.no_grad(), torch_threads(1):
             for _ in range(env_steps):
                 td = step_mdp(env.step(policy(td)))
         box["td"] = td
 
     def setup():
         box["td"] = env.reset()
-        with torch.no_grad():
+        with torch.no_grad(), torch_threads(1):
             policy(box["td"].clone())  # compiles a torch.compile'd policy outside the timing
 
     timing = best_time(run, repeats, setup=setup)
     fallen = int((box["td"]["pelvis_pos"][:, 2] < 0.6).sum())
     env.close()
-    return row(name, n, len(base._thread_datas), env_steps, env_steps * n * n_substeps,
+    return row(name, n, base.num_threads, env_steps, env_steps * n * n_substeps,
                timing, fallen=fallen)
 
 

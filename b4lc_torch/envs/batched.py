@@ -126,7 +126,7 @@ class BipedEnv(EnvBase):
         self._ended = np.zeros(n, dtype=bool)  # done and not reset since: no longer simulated
         self._terminated = np.zeros(n, dtype=bool)
         self._steps = readings.StepCounter(n)
-        threads = min(num_threads or os.cpu_count() or 1, n)
+        self.num_threads = threads = min(num_threads or os.cpu_count() or 1, n)
         # One thread: the calling thread steps (no pool to wake up).
         self._rollout = mj_rollout.Rollout(nthread=threads if threads > 1 else 0)
         self._thread_datas = [mujoco.MjData(model) for _ in range(threads)]
