@@ -113,17 +113,26 @@ def plot_emrl(csv_path: str | Path, out: str | Path, eval_csv: str | Path | None
         ax.vlines(g["episodes"], g["min"], g["max"], color="0.6", linewidth=1.0, label="min / max")
         ax.plot(g["episodes"], g["mean"], color="tab:blue", linewidth=1.5, marker="." if g["episodes"].size < 40 else None,
                 label="average return")
+    eval_ax = ax
     if eval_csv is not None and Path(eval_csv).is_file():
         e = read_csv(eval_csv)
         if e.get("episodes") is not None and e["episodes"].size:
-            ax.plot(e["episodes"], e["return"], color="tab:green", linewidth=1.0, marker="x",
-                    markersize=4, label="mean policy (evaluation)")
+            # Own axis: with common_terrain the explored returns are relative to the mean
+            # policy's (about 1), while the evaluation return is the raw Eq. (11) sum.
+            eval_ax = ax.twinx()
+            eval_ax.plot(e["episodes"], e["return"], color="tab:green", linewidth=1.0, marker="x",
+                         markersize=4, label="mean policy (evaluation)")
+            eval_ax.set_ylabel("mean-policy return R (Eq. 11)", color="tab:green")
     if not g["episodes"].size:
         ax.text(0.5, 0.5, "no episodes logged", ha="center", va="center", transform=ax.transAxes)
     else:
-        ax.legend(loc="lower right", fontsize=8)
+        lines = ax.get_legend_handles_labels()
+        if eval_ax is not ax:
+            extra = eval_ax.get_legend_handles_labels()
+            lines = (lines[0] + extra[0], lines[1] + extra[1])
+        ax.legend(*lines, loc="lower right", fontsize=8)
     ax.set_xlabel("episodes")
-    ax.set_ylabel("return R (Eq. 11)")
+    ax.set_ylabel("explored return R (Eq. 11)")
     ax.set_title("EM-RL of the CFV reflexes (Fig. 7)")
     ax.grid(alpha=0.3)
     return _save(fig, out)
