@@ -9,7 +9,11 @@ within ±40 % (at least ±0.05) of the preset's value; a particle's fitness is t
 its robots walk in ``--seconds`` (capped at what walking at V_ref covers, so that running away
 does not pay), plus 10 for reaching 30 steps upright, averaged over ``--seeds`` noise seeds
 (fresh seeds each iteration). ``--cfv off`` searches gains for walking without the CFV reflex
-(the PSO protocol of the motor patterns). Writes the best gains as JSON.
+(the PSO protocol of the motor patterns). ``--flight-weight w`` subtracts ``w`` times the
+episode's flight fraction (cyclic walking with no foot down, :func:`b4lc_torch.fitness.
+flight_fraction`), to search towards a walk rather than a run; ``--speed-weight w`` subtracts
+``w`` times |mean speed over steps 5-30 - V_ref| (m/s; V_ref for a robot that never got there).
+Writes the best gains as JSON.
 """
 from __future__ import annotations
 
@@ -26,7 +30,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 from b4lc_torch.control import B4LC, load_config  # noqa: E402
 from b4lc_torch.control.presets import make_cfv  # noqa: E402
 from b4lc_torch.evaluation import run_episodes  # noqa: E402
-from b4lc_torch.fitness import episode_mask, walking_steps, fell  # noqa: E402
+from b4lc_torch.fitness import episode_mask, fell, flight_fraction, mean_speed, walking_steps  # noqa: E402
 from b4lc_torch.optim import ParticleSwarm, make_inertia  # noqa: E402
 
 GAINS = [
@@ -46,9 +50,11 @@ def get(cfg: dict, key: str):
 
 def evaluate(base: dict, gains: torch.Tensor, seeds: int, seconds: float, seed: int,
              cfv: str | None = None, names: list[str] = GAINS, task: str = "walk",
-             max_height: float | None = None) -> torch.Tensor:
+             max_height: float | None = None, flight_weight: float = 0.0,
+             speed_weight: float = 0.0) -> torch.Tensor:
     """Fitness of each row of ``gains`` [P, G] (the values of ``names``): mean over ``seeds``
-    robots of distance + success."""
+    robots of distance + success - ``flight_weight`` * flight fraction - ``speed_weight`` *
+    speed error."""
     cfg = copy.deepcopy(base)
     for j, key in enumerate(names):
         section, name = key.split(".")
@@ -61,7 +67,10 @@ def evaluate(base: dict, gains: torch.Tensor, seeds: int, seconds: float, seed: 
     x = td["next", "com"][..., 0]
     distance = (x.gather(1, last[:, None])[:, 0] - x[:, 0]).clamp(max=policy.v_ref * (seconds - 1.0))
     success = ((walking_steps(td) >= 30) & ~fell(td)).float()
-    return (distance + 10.0 * success).view(len(gains), seeds).mean(1).double()
+    flight = flight_fraction(td).nan_to_num(1.0)  # no cyclic walking: as bad as all flight
+    speed_error = (mean_speed(td, first_step=5, last_step=30) - policy.v_ref).abs().nan_to_num(policy.v_ref)
+    fitness = distance + 10.0 * success - flight_weight * flight - speed_weight * speed_error
+    return fitness.view(len(gains), seeds).mean(1).double()
 
 
 def main() -> None:
@@ -76,6 +85,8 @@ def main() -> None:
     p.add_argument("--gains", nargs="+", default=GAINS, help="section.key values to search")
     p.add_argument("--task", default="walk", choices=["walk", "rough"])
     p.add_argument("--max-height", type=float, default=None, help="rough only (m)")
+    p.add_argument("--flight-weight", type=float, default=0.0, help="penalty per unit flight fraction")
+    p.add_argument("--speed-weight", type=float, default=0.0, help="penalty per m/s of speed error")
     p.add_argument("--output", default="outputs/tune_reflexes/best.json")
     a = p.parse_args()
     base = load_config(a.preset)
@@ -87,7 +98,8 @@ def main() -> None:
     for it in range(a.iterations):
         t0 = time.time()
         fitness = evaluate(base, pso.ask(), a.seeds, a.seconds, seed=a.seed + 1000 * (it + 1), cfv=a.cfv,
-                           names=a.gains, task=a.task, max_height=a.max_height)
+                           names=a.gains, task=a.task, max_height=a.max_height,
+                           flight_weight=a.flight_weight, speed_weight=a.speed_weight)
         pso.tell(fitness)
         print(f"iteration {it}: best {float(pso.best_fitness):.2f}, this {float(fitness.max()):.2f} max "
               f"/ {float(fitness.mean()):.2f} mean ({time.time() - t0:.0f} s)", flush=True)
