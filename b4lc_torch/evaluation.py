@@ -22,8 +22,9 @@ from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control.presets import load_controller
 from b4lc_torch.envs import make_env
 
-__all__ = ["EPISODE_KEYS", "torch_threads", "SUMMARY_KEYS", "TABLE1_KEYS", "actuator_limits", "rollout_batch",
-           "run_episodes", "summarise", "format_table", "table1_comparison", "format_table1", "write_table1_csv"]
+__all__ = ["EPISODE_KEYS", "SUMMARY_KEYS", "TABLE1_KEYS", "actuator_limits", "rollout_batch",
+           "run_episodes", "summarise", "format_table", "table1_comparison", "format_table1", "write_table1_csv",
+           "torch_threads"]
 
 EPISODE_KEYS = ("seed", "steps", "fell", "mean_speed", "velocity_deviation_pct",
                 "ankle_torque_per_cycle", "hip_torque_per_cycle", "xcom_deviation_per_cycle",
@@ -144,8 +145,9 @@ def summarise(td: TensorDictBase, seed: int = 0, steps: int = 30, v_ref: float =
     (first 10 s of cyclic walking) and the per-cycle ``ankle_torque_per_cycle``,
     ``hip_torque_per_cycle`` (N m, torques clipped to ``limits``, default the actuator limits)
     and ``xcom_deviation_per_cycle`` (m) of Table I, and ``flight_fraction`` (share of cyclic
-    walking with no foot on the ground, :func:`fitness.flight_fraction`). Summary: ``success_rate`` (fraction with
-    ``steps`` walking steps and no fall) and the NaN-skipping mean of each metric.
+    walking with no foot on the ground, :func:`fitness.flight_fraction`). Summary:
+    ``success_rate`` (fraction with ``steps`` walking steps and no fall) and the NaN-skipping
+    mean of each metric.
     """
     limits = actuator_limits() if limits is None else limits
     s_w, fell = F.walking_steps(td), F.fell(td)
