@@ -1,12 +1,13 @@
 # B4LC, hand-tuned WALK without flight phases (experimental; not yet the pipeline's baseline).
 # hand_tuned's gait runs: no foot touches the ground in ~40 % of cyclic walking (evaluate.py's
-# "flight"). This preset's reflex gains come from three rounds of scripts/tune_reflexes.py from
+# "flight"). This preset's reflex gains come from four rounds of scripts/tune_reflexes.py from
 # hand_tuned (CFV off, flat ground, 16 particles, 12 s, --flight-weight 30):
 #   --preset hand_tuned --seeds 2 --iterations 20 --seed 7
 #   --preset <round 1> --seeds 2 --iterations 20 --speed-weight 10 --seed 8
 #   --preset <round 2> --seeds 3 --iterations 15 --speed-weight 10 --seed 9
-# Measured (CFV off): flat, seeds 0-29: 28/30 walk 30 steps at 1.25 m/s, flight 0.01;
-# 4 cm rough, seeds 1000-1029: 14/30 (PI with these cfv gains: 12/30). Motor patterns: hand_tuned's.
+#   --preset <round 3> --seeds 4 --iterations 12 --speed-weight 10 --seed 10
+# Measured (CFV off): flat, seeds 0-29: 30/30 walk 30 steps at 1.30 m/s, flight 0.00;
+# 4 cm rough, seeds 1000-1029: 14/30. Motor patterns: hand_tuned's.
 # Sign conventions are those of suites/biped.xml (hip_y > 0 extension, ankle_y > 0 plantar-flexion).
 control_timestep: 0.002      # s; must equal the env's control_timestep
 v_ref: 1.2                   # m/s, reference walking speed (paper Section VI-A)
@@ -35,53 +36,53 @@ motor_patterns:
   ahs_max_torque: 300.0      # N m (the hip_y limit)
 
 posture:                     # trunk pitch / roll / yaw through the supporting hip(s)
-  pitch_ref: 0.0217
-  kp_pitch: 1179.9
+  pitch_ref: -0.0223
+  kp_pitch: 901.3
   kd_pitch: 100.0
   kp_roll: 1500.0
   kd_roll: 150.0
-  kp_yaw: 621.9
+  kp_yaw: 667.0
   kd_yaw: 15.7
 
 foot_placement:              # swing leg: theta = theta0 + c_d d + c_v v (sagittal); XcoM-based (lateral)
-  theta0: 0.109              # cyclic walking ...
+  theta0: 0.102              # cyclic walking ...
   start_theta0: 0.2          # ... reached from this value (initiation, first steps)
   ramp_time: 2.0             # s of cyclic walking
-  c_d: -0.00394
-  c_v: 0.292
-  kp: 147.1                  # Lock Hip gains
-  kd: 42.2
+  c_d: -0.0289
+  c_v: 0.332
+  kp: 180.2                  # Lock Hip gains
+  kd: 42.4
   clearance_angle: 0.0       # rad thigh flexion the swing leg reaches at least (0: off)
-  kp_swing: 112.8            # soft guidance towards the target while Active Hip Swing drives
-  kd_swing: 16.9
-  lat_offset: 0.0122         # m; lateral placement: swing foot at XcoM + side * lat_offset
+  kp_swing: 144.9            # soft guidance towards the target while Active Hip Swing drives
+  kd_swing: 16.4
+  lat_offset: 0.0253         # m; lateral placement: swing foot at XcoM + side * lat_offset
   lat_c_v: 0.0               # extra lateral velocity gain (m per m/s) beyond the XcoM's 1/w0
-  kp_lat: 302.3              # N m per m of lateral foot error
-  kd_lat: 35.3
-  kp_yaw: 80.5
-  kd_yaw: 13.5
+  kp_lat: 277.0              # N m per m of lateral foot error
+  kd_lat: 30.7
+  kp_yaw: 109.4
+  kd_yaw: 15.0
 
 knee:
-  acceptance_angle: 0.0645   # knee yields a little in weight acceptance
+  acceptance_angle: 0.0757   # knee yields a little in weight acceptance
   stance_angle: 0.08         # knee locking in stabilization
-  kp_stance: 467.0
+  kp_stance: 369.2
   kd_stance: 40.0
   propel_angle: 0.40
   kp_propel: 80.0
-  swing_angle: 1.42          # flexion for foot clearance, then extension before landing
-  kp_swing: 87.4
+  swing_angle: 1.64          # flexion for foot clearance, then extension before landing
+  kp_swing: 100.0
   kd_swing: 8.0
   extend_after: 0.25         # s after lift-off the knee starts extending ...
   extend_ramp: 0.12          # ... over this time, to
   landing_angle: 0.05        # (knee extension reflex before landing)
-  kp_extend: 240.8
+  kp_extend: 243.5
   kd_extend: 20.0
 
 ankle:
-  swing_foot_pitch: -0.000546 # rad world foot pitch in swing (toe up for heel strike)
+  swing_foot_pitch: 0.0389   # rad world foot pitch in swing (toe up for heel strike)
   kp_swing: 80.0
   kd_swing: 4.0
-  kp_stance: 245.1           # stance ankle stiffness: the CoP rolls heel to toe
+  kp_stance: 147.9           # stance ankle stiffness: the CoP rolls heel to toe
   kd_stance: 20.0
   kp_roll: 40.0
   kd_roll: 2.0
@@ -95,8 +96,8 @@ ankle:
 
 cfv:
   kind: "off"                # pi | off | path to a learned CFV checkpoint
-  kp: 68.7
-  ki: 78.0
+  kp: 83.4
+  ki: 88.5
   max_torque: 60.0
   update_period: 0.025       # s; a new CFV action every 25 ms, held in between (paper IV-C)
 
