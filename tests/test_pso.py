@@ -234,7 +234,7 @@ def test_reevaluate_best_averages_and_hands_over_the_global_best():
     lucky = pso.swarm["best_position"][1].clone()
     pso.reevaluate_best(torch.tensor([3.0, 3.0]))     # (9 + 3 + 3) / 3 = 5: still the best
     assert pso.best_fitness.item() == pytest.approx(5.0)
-    assert pso.swarm["best_count"][1].item() == 3
+    assert pso.swarm["best_count"][1].item() == 3 and pso.best_evaluations == 3
     assert torch.equal(pso.best_position, lucky)
     pso.reevaluate_best(torch.tensor([1.0, float("nan")]))  # NaN counts as -inf: averaged down
     assert pso.best_particle() != 1

@@ -374,6 +374,7 @@ def test_pso_trainer_reevaluates_the_global_best(tmp_path):
     assert [int(r["best_evaluations"]) for r in rows][0] == 1   # iteration 0: nothing to re-run
     holder = trainer.searcher.best_particle()
     assert int(trainer.searcher.swarm["best_count"][holder]) == int(rows[-1]["best_evaluations"])
+    assert trainer.searcher.best_evaluations == int(rows[-1]["best_evaluations"])
 
 
 def test_emrl_common_terrain_relative_returns(tmp_path):

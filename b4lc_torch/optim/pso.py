@@ -278,6 +278,12 @@ class ParticleSwarm:
         return self._global_best_fitness.clone()
 
     @property
+    def best_evaluations(self) -> int:
+        """Evaluations averaged into B_g's fitness (0 before any finite evaluation)."""
+        k = self.best_particle()
+        return 0 if k is None else int(self._swarm["best_count"][k])
+
+    @property
     def swarm(self) -> TensorDict:
         """Copy of the swarm state (batch_size ``[n_particles]``)."""
         return self._swarm.clone()

@@ -299,10 +299,10 @@ class PSOTrainer:
         t0 = time.perf_counter()
         inertia = self.inertia(it)  # the omega this tell() uses
         positions = self.searcher.ask()
-        holder = self.searcher.best_particle()
-        n_best = 0 if holder is None else s.reevaluate_best
+        n_best = 0 if self.searcher.best_particle() is None else s.reevaluate_best
+        robots = s.n_particles * s.episodes_per_particle + n_best  # the env's batch: seeds stay < 2**32
         result, best_f = self.problem.evaluate_with_best(
-            positions, episode_seed(self.seed, it, s.n_particles), self.searcher.best_position, n_best)
+            positions, episode_seed(self.seed, it, robots), self.searcher.best_position, n_best)
         f = result["fitness"].to(torch.float64)
         self.searcher.reevaluate_best(best_f)  # before tell: the episodes ran the current B_g
         self.searcher.tell(f)
@@ -315,7 +315,7 @@ class PSOTrainer:
                "max_walking_steps": float(result["walking_steps"].max()),
                "fell": int(result["fell"].sum()),
                **{f"mean_{k}": _nanmean(result[k]) for k in ("f1", "f2", "f3", "f4")},
-               "best_evaluations": int(self.searcher.swarm["best_count"][self.searcher.best_particle()]),
+               "best_evaluations": self.searcher.best_evaluations,
                "control_steps": int(result["control_steps"][0]),
                "seconds": time.perf_counter() - t0,
                **{f"best_{n}": v for n, v in zip(PARAM_NAMES, best)}}
