@@ -12,10 +12,12 @@ from __future__ import annotations
 import contextlib
 import functools
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
 import torch
 from tensordict import TensorDictBase
+from tensordict.utils import NestedKey
 
 from b4lc_torch import fitness as F
 from b4lc_torch.control.controller import B4LC
@@ -64,14 +66,17 @@ def torch_threads(n: int = 1):
 
 def rollout_batch(policy: B4LC, task: str = "walk", num_envs: int = 1, seed: int = 0, *,
                   time_limit: float = 40.0, max_steps: int | None = None,
-                  inputs: dict | None = None, **env_kwargs) -> TensorDictBase:
+                  inputs: dict | None = None, keys: Sequence[NestedKey] | None = None,
+                  **env_kwargs) -> TensorDictBase:
     """One episode of each of ``num_envs`` robots (robot i seeded ``seed + i``), batched: the
     ``[B, T]`` tensordict of ``policy`` then ``env.step``, until every robot is done.
 
     The robots run in one :func:`~b4lc_torch.envs.make_env` env (``env_kwargs``: ``step_limit``,
     ``max_height``...); a robot whose episode has ended is frozen by the env until all are done (or ``max_steps`` control steps, default
     ``ceil(time_limit / dt) + 1``). ``inputs`` are extra root entries that every step carries,
-    e.g. ``{("b4lc", "motor_params"): params}`` (one PSO particle per robot).
+    e.g. ``{("b4lc", "motor_params"): params}`` (one PSO particle per robot). ``keys``: keep
+    only these entries of every step (default: all), e.g. :data:`~b4lc_torch.fitness.FITNESS_KEYS`;
+    stacking thousands of steps of every entry costs ~10 % of a PSO iteration.
     """
     dt = policy.dt
     env = make_env(task, num_envs=int(num_envs), seed=int(seed), control_timestep=dt,
@@ -87,7 +92,7 @@ def rollout_batch(policy: B4LC, task: str = "walk", num_envs: int = 1, seed: int
                 td.set(key, value)
             for _ in range(max_steps):
                 td = env.step(policy(td))
-                rows.append(td)
+                rows.append(td if keys is None else td.select(*keys))
                 if bool(td.get(("next", "done")).all()):
                     break
                 # The next root: the env's observations and the policy's next state; the inputs

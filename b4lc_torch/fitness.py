@@ -46,9 +46,9 @@ from b4lc_torch.objectives.emrl import CONTROL_DT as SAMPLE_PERIOD
 from b4lc_torch.objectives.emrl import episode_return, reward_from_xcom
 
 __all__ = [
-    "ANKLE_COLUMNS", "HIP_COLUMNS", "SAMPLE_PERIOD", "V_REF",
+    "ANKLE_COLUMNS", "HIP_COLUMNS", "SAMPLE_PERIOD", "V_REF", "FITNESS_KEYS",
     "episode_mask", "walking_steps", "fell", "control_dt", "sample_stride", "sample_mask",
-    "forward_speed", "delta_xcom", "cyclic_walking", "lock_hip_torque",
+    "forward_speed", "delta_xcom", "cyclic_walking", "lock_hip_torque", "sagittal_torque",
     "fitness_terms", "fitness", "xcom_rewards", "xcom_return",
     "joint_torques", "heel_strikes", "gait_cycles", "cycle_bounds", "per_cycle_sum",
     "ankle_torque_per_cycle", "hip_torque_per_cycle", "xcom_deviation_per_cycle",
@@ -60,6 +60,11 @@ V_REF = 1.2
 #: ``"action"`` columns of the sagittal (y) hip and ankle joints, left then right leg.
 HIP_COLUMNS = (2, 8)
 ANKLE_COLUMNS = (4, 10)
+#: The rollout entries that :func:`fitness` and :func:`xcom_return` read: a rollout of only
+#: these (``evaluation.rollout_batch(keys=...)``) is cheaper to stack.
+FITNESS_KEYS = ("time", ("next", "time"), ("next", "done"), ("next", "terminated"),
+                ("next", "step_count"), ("next", "b4lc", "mode"), "com_vel", ("b4lc", "delta_xcom"),
+                ("b4lc", "lock_hip_torque"), "action")
 _FALLBACK_DT = 0.002  # suites.biped.DEFAULT_CONTROL_TIMESTEP, if a tensordict carries no "time"
 
 Limits = tuple[torch.Tensor, torch.Tensor]
@@ -140,6 +145,12 @@ def lock_hip_torque(td: TensorDictBase) -> torch.Tensor:
     return td.get(("b4lc", "lock_hip_torque")).abs().sum(-1)
 
 
+def sagittal_torque(td: TensorDictBase) -> torch.Tensor:
+    """``[B, T]`` commanded torque at the joints of Table I, ``|τ|`` summed over the sagittal
+    hips and ankles of both legs (N m)."""
+    return td.get("action")[..., list(HIP_COLUMNS + ANKLE_COLUMNS)].abs().sum(-1)
+
+
 def flight_fraction(td: TensorDictBase, force: float = 1.0) -> torch.Tensor:
     """``[B]`` fraction of the episode's cyclic-walking rows in which neither foot touches the
     ground (heel + toe normal force of both feet below ``force`` N, ``("next", "foot_force")``).
@@ -181,6 +192,10 @@ def fitness_terms(td: TensorDictBase, v_ref: float = V_REF, dt: float | None = N
     * ``f4 = Σ_i τ^h_i / i_t`` (Eq. 9): mean over *all* valid control steps of the Lock Hip
       braking torque ``|τ_LH,left| + |τ_LH,right|`` (N m). Lock Hip fires in short bursts at the
       end of the swing, so every control step is used rather than the 25 ms grid.
+    * ``f5`` (not in the paper; weight ``k5`` of :func:`fitness`, 0 by default): mean over all valid
+      control steps of :func:`sagittal_torque` (N m), the torque at the joints of Table I: an
+      effort term. In this controller Lock Hip is a PD reflex whose torque (f4) hardly depends on
+      the motor patterns, so f4 alone does not make PSO prefer less torque.
     """
     mask = episode_mask(td)
     samples = sample_mask(td, dt=dt)
@@ -192,17 +207,20 @@ def fitness_terms(td: TensorDictBase, v_ref: float = V_REF, dt: float | None = N
     f3 = torch.where(n_cyc > 0, _masked_sum(err2, cyc) / n_cyc.clamp_min(1),
                      torch.full_like(s_w, float(v_ref) ** 2))
     f4 = _masked_sum(lock_hip_torque(td), mask) / mask.sum(1).clamp_min(1)
+    f5 = _masked_sum(sagittal_torque(td), mask) / mask.sum(1).clamp_min(1)
     return TensorDict({"f1": s_w.clone(), "f2": f2, "f3": f3.to(s_w.dtype), "f4": f4.to(s_w.dtype),
+                       "f5": f5.to(s_w.dtype),
                        "walking_steps": s_w, "fell": fell(td), "n_samples": samples.sum(1),
                        "n_cyclic": n_cyc}, batch_size=s_w.shape)
 
 
 def fitness(td: TensorDictBase, k1: float = 1.0, k2: float = 1.0, k3: float = 1.0, k4: float = 1.0,
-            v_ref: float = V_REF, dt: float | None = None) -> TensorDict:
-    """Eq. (5), ``F = k1 f1 - k2 f2 - k3 f3 - k4 f4`` per robot (higher is better): the
-    :func:`fitness_terms` TensorDict ``[B]`` plus ``"fitness"``."""
+            k5: float = 0.0, v_ref: float = V_REF, dt: float | None = None) -> TensorDict:
+    """Eq. (5), ``F = k1 f1 - k2 f2 - k3 f3 - k4 f4`` per robot (higher is better), ``- k5 f5``
+    when the effort term is on (``k5`` > 0): the :func:`fitness_terms` TensorDict ``[B]`` plus
+    ``"fitness"``."""
     out = fitness_terms(td, v_ref=v_ref, dt=dt)
-    out.set("fitness", k1 * out["f1"] - k2 * out["f2"] - k3 * out["f3"] - k4 * out["f4"])
+    out.set("fitness", k1 * out["f1"] - k2 * out["f2"] - k3 * out["f3"] - k4 * out["f4"] - k5 * out["f5"])
     return out
 
 

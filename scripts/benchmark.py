@@ -8,12 +8,14 @@ after its reset), with zero torques. Zero-torque robots fall within ~0.7 s; noth
 fallen robots keep being simulated (a reset would time resets, not steps).
 
     (a) mujoco.rollout.Rollout(nthread=...)  batch of 32, 1 thread and all cores: the ceiling
-    (b) make_env(task, num_envs=N)           env.step + step_mdp, as a training loop does
+    (b) make_env(task, num_envs=N)           env.step + step_mdp, as a training loop does; with
+                                             --control-timestep also at that coarser control step
     (c) DMControlWrapper(suites.load(...))   one robot, stepped serially
     (d) env + controller in the loop         bench_policy: the hand-tuned B4LC, torch.compile'd and
                                              eager (--no-policy skips it)
 
 Usage:  python scripts/benchmark.py --steps 64000 --sizes 1 8 32 --task walk --output bench.json
+        [--control-timestep 0.01 0.025]
 """
 from __future__ import annotations
 
@@ -53,6 +55,8 @@ def parse_args() -> argparse.Namespace:
     p.add_argument("--repeats", type=int, default=3, help="timed repeats per row; the best counts")
     p.add_argument("--threads", type=int, default=os.cpu_count(), help="'all cores' of (a)")
     p.add_argument("--no-policy", action="store_true", help="skip row (d)")
+    p.add_argument("--control-timestep", type=float, nargs="*", default=[],
+                   help="extra (b) rows at N = max(--sizes) with these control steps (s; default 0.002)")
     p.add_argument("--output", default=None, help="also write the rows and ratios to this JSON")
     return p.parse_args()
 
@@ -118,8 +122,10 @@ def step_loop(env, td, action, env_steps: int):
     return td
 
 
-def bench_env(task: str, n: int, steps: int, seed: int, repeats: int) -> dict:
-    env = make_env(task, num_envs=n, seed=seed, **NO_EPISODE_END)
+def bench_env(task: str, n: int, steps: int, seed: int, repeats: int,
+              control_timestep: float | None = None) -> dict:
+    kwargs = {} if control_timestep is None else {"control_timestep": control_timestep}
+    env = make_env(task, num_envs=n, seed=seed, **NO_EPISODE_END, **kwargs)
     env_steps = steps // (n * env.n_substeps)
     action = torch.zeros(env.action_spec.shape)
     box = {}
@@ -136,8 +142,9 @@ def bench_env(task: str, n: int, steps: int, seed: int, repeats: int) -> dict:
     fallen = int((box["td"]["pelvis_pos"][:, 2] < 0.6).sum())
     threads = len(env._thread_datas)
     env.close()
-    return row("(b) make_env", n, threads, env_steps, env_steps * n * env.n_substeps, timing,
-               fallen=fallen)
+    name = "(b) make_env" if control_timestep is None else f"(b) make_env, {control_timestep * 1e3:g} ms control"
+    return row(name, n, threads, env_steps, env_steps * n * env.n_substeps, timing,
+               fallen=fallen, control_timestep=env.control_timestep)
 
 
 # -- (c) TorchRL's stock DMControlWrapper -------------------------------------------------------
@@ -225,6 +232,8 @@ def main():
     if args.threads > 1:
         rows.append(bench_rollout(args.task, args.steps, args.threads, args.seed, args.repeats))
     rows += [bench_env(args.task, n, args.steps, args.seed, args.repeats) for n in args.sizes]
+    rows += [bench_env(args.task, max(args.sizes), args.steps, args.seed, args.repeats, dt)
+             for dt in args.control_timestep]
     rows.append(bench_dmcontrol(args.task, args.steps, args.seed, args.repeats))
     if not args.no_policy:
         for compile, name in ((True, "(d) env + B4LC (compiled)"), (False, "(d) env + B4LC (eager)")):
@@ -238,7 +247,7 @@ def main():
     n = max(args.sizes)
     ratios = {f"b(N={n}) / a(all cores)": b_big / a_all, f"b(N={n}) / c": b_big / c}
     ratios.update({f"{r['config']} / a(all cores)": r["physics_steps_per_s"] / a_all
-                   for r in rows if r["config"].startswith("(d)")})
+                   for r in rows if r["config"].startswith(("(d)", "(b) make_env,"))})
     print(markdown(rows, a_all))
     for k, v in ratios.items():
         print(f"{k}: {v:.2f}")

@@ -61,6 +61,21 @@ def test_bad_constructor_args():
         make_env("jump", 1)
 
 
+def test_per_robot_terrain_seeds():
+    """terrain_seed may name one terrain per robot: equal seeds, equal ground."""
+    env = make_env("rough", 3, seed=0, terrain_seed=torch.tensor([5, 5, 9]))
+    env.reset()
+    heights = [env.physics[i].model.hfield_data.copy() for i in range(3)]
+    env.close()
+    assert np.array_equal(heights[0], heights[1]) and not np.array_equal(heights[0], heights[2])
+    single = make_env("rough", 1, seed=7, terrain_seed=9)
+    single.reset()
+    assert np.array_equal(single.physics[0].model.hfield_data, heights[2])
+    single.close()
+    with pytest.raises(ValueError, match="terrain_seed: 2 seeds for 3 robots"):
+        make_env("rough", 3, terrain_seed=[1, 2])
+
+
 def test_control_timestep_sets_substeps():
     env = make_env("walk", 2, control_timestep=0.004)
     assert env.n_substeps == 4

@@ -123,6 +123,18 @@ def test_f4_mean_lock_hip_torque_both_legs():
     assert F.fitness_terms(td)["f4"].item() == pytest.approx(4.0)
 
 
+def test_f5_mean_sagittal_hip_and_ankle_torque():
+    td = make_td(B=1, T=30, dt=0.002)
+    td["action"][..., list(F.HIP_COLUMNS)] = torch.tensor([-10.0, 20.0])
+    td["action"][..., list(F.ANKLE_COLUMNS)] = torch.tensor([5.0, -1.0])
+    td["action"][..., 0] = 999.0                        # another joint: not counted
+    td["action"][0, 21:] = 1000.0                       # after the fall: ignored
+    end_at(td, 0, 20)
+    assert F.fitness_terms(td)["f5"].item() == pytest.approx(36.0)
+    k = dict(k1=1.0, k2=0.0, k3=0.0, k4=0.0)
+    assert (F.fitness(td, **k)["fitness"] - F.fitness(td, **k, k5=0.5)["fitness"]).item() == pytest.approx(18.0)
+
+
 def test_flight_fraction_counts_cyclic_rows_with_no_foot_down():
     td = make_td(B=2, T=20, dt=0.002)
     force = torch.zeros(2, 20, 4)
@@ -299,3 +311,17 @@ def test_table1_comparison_means_stds_and_improvement():
         assert rows["before"][k] == {"mean": 3.0, "std": 1.0, "n": 2}  # None: metric undefined
         assert rows["after"][k]["mean"] == 2.0 and rows["after"][k]["n"] == 3
         assert abs(rows["improvement"][k] - (-100.0 / 3)) < 1e-9
+
+
+def test_fitness_keys_are_all_the_fitness_reads():
+    """rollout_batch(keys=FITNESS_KEYS) keeps what fitness() and xcom_return() read: same values."""
+    from b4lc_torch.control import load_controller
+    from b4lc_torch.evaluation import rollout_batch
+
+    policy = load_controller("hand_tuned")
+    full = rollout_batch(policy, "walk", 2, 3, time_limit=1.2)
+    kept = rollout_batch(policy, "walk", 2, 3, time_limit=1.2, keys=F.FITNESS_KEYS)
+    assert set(kept.keys(True, True)) < set(full.keys(True, True))
+    for key, value in F.fitness(full, 1.0, 1.0, 5.0, 0.2).items():
+        assert torch.equal(value, F.fitness(kept, 1.0, 1.0, 5.0, 0.2)[key]), key
+    assert torch.equal(F.xcom_return(full, 3.0), F.xcom_return(kept, 3.0))

@@ -28,9 +28,10 @@ CONFIGS = ROOT / "configs"
 TINY = 0.3  # s of simulated time per episode: the robot is still standing
 
 PSO_TINY = ["trainer=pso", "trainer.n_particles=4", f"trainer.time_limit={TINY}",
-            "trainer.base_controller=hand_tuned"]
+            "trainer.base_controller=hand_tuned", "trainer.workers=1"]
 EMRL_TINY = ["trainer=emrl", "trainer.K=2", "trainer.episodes=4", f"trainer.time_limit={TINY}",
-             "trainer.base_controller=hand_tuned", "trainer.eval_every=1", "trainer.num_best=3"]
+             "trainer.base_controller=hand_tuned", "trainer.eval_every=1", "trainer.num_best=3",
+             "trainer.workers=1"]
 
 
 def make_cfg(run_dir: Path, *overrides: str, logger: str = "none"):
@@ -377,21 +378,34 @@ def test_pso_trainer_reevaluates_the_global_best(tmp_path):
     assert trainer.searcher.best_evaluations == int(rows[-1]["best_evaluations"])
 
 
-def test_emrl_common_terrain_relative_returns(tmp_path):
-    """common_terrain: K explorations + the mean policy on one terrain, returns relative to it."""
+@pytest.mark.parametrize("terrains", [1, 2])
+def test_emrl_common_terrain_relative_returns(tmp_path, terrains):
+    """common_terrain: K explorations + the mean policy on the same M terrains, each return
+    relative to the mean policy's on its terrain, averaged over the M terrains."""
     overrides = [o for o in EMRL_TINY if not o.startswith("trainer.episodes")]
     trainer = make_trainer(make_cfg(tmp_path / "t", *overrides, "trainer.episodes=2",
-                                    "trainer.common_terrain=true"))
+                                    "trainer.common_terrain=true", f"trainer.terrains={terrains}"))
     calls = []
     run = trainer.problem.run
 
     def spy(theta, seed, n=None, terrain_seed=None):
-        calls.append((None if theta is None else theta.shape[0], seed, terrain_seed))
-        return run(theta, seed, n, terrain_seed)
+        out = run(theta, seed, n, terrain_seed)
+        calls.append((theta.clone(), seed, terrain_seed, out))
+        return out
 
     trainer.problem.run = spy
+    theta_k = trainer.loss.explore(2)
+    res = trainer.run_explorations(theta_k, 0)
+    theta, seed, terrain, out = calls[0]
+    m = terrains
+    assert theta.shape[0] == 3 * m  # K=2 + the mean policy, each on M terrains
+    assert torch.equal(theta[::m][:2], theta_k) and torch.equal(theta[-1], trainer.net.theta.detach())
+    assert torch.equal(terrain, (seed + torch.arange(m)).repeat(3))
+    ret = out["return"].view(3, m)
+    torch.testing.assert_close(res["return"], (ret[:2] / ret[2]).mean(1))
+    assert res.batch_size == (2,)
+    trainer.problem.run = run
     trainer.step()
-    assert calls[0][0] == 3 and calls[0][1] == calls[0][2]  # K=2 + the mean policy, one terrain
     assert trainer.loss.num_episodes == 2
     assert torch.isfinite(trainer.loss.memory["episode_return"]).all()
     with pytest.raises(Exception, match="common_terrain"):

@@ -70,7 +70,8 @@ class BipedEnv(EnvBase):
         control_timestep: seconds per ``step`` (a multiple of the 1 ms physics step).
         time_limit: seconds after which an episode is truncated.
         num_threads: stepping threads (default: all cores, at most N).
-        **task_kwargs: ``suites.biped.Biped`` arguments (``max_height``, ``v_ref``, ``step_limit``...).
+        **task_kwargs: ``suites.biped.Biped`` arguments (``max_height``, ``v_ref``, ``step_limit``...);
+            ``terrain_seed`` (rough) may also be a sequence or tensor of one seed per robot.
 
     Each step reports the observations of :data:`OBS_DIMS` (``time`` is the time since the
     episode start, ``step_count`` the heel strikes so far), a reward, and ``terminated`` on a
@@ -96,8 +97,16 @@ class BipedEnv(EnvBase):
             raise ValueError(f"time_limit must be > 0, got {time_limit}")
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         env_kwargs = {"control_timestep": control_timestep}
-        self._suite_envs = [suites.load("biped", task, task_kwargs={**task_kwargs, "random": seed + i},
-                                        environment_kwargs=env_kwargs) for i in range(num_envs)]
+        per_robot = [dict(task_kwargs, random=seed + i) for i in range(num_envs)]
+        terrain = task_kwargs.get("terrain_seed")
+        if terrain is not None and not isinstance(terrain, (int, np.integer)):
+            terrain = [int(t) for t in terrain]
+            if len(terrain) != num_envs:
+                raise ValueError(f"terrain_seed: {len(terrain)} seeds for {num_envs} robots")
+            for kwargs, t in zip(per_robot, terrain):
+                kwargs["terrain_seed"] = t
+        self._suite_envs = [suites.load("biped", task, task_kwargs=kwargs, environment_kwargs=env_kwargs)
+                            for kwargs in per_robot]
         self.physics = PhysicsView(self)
         self.tasks = [e.task for e in self._suite_envs]
         self._models = [e.physics.model.ptr for e in self._suite_envs]

@@ -4,7 +4,9 @@
   per-leg state) plugged into the controller's ``cfv`` slot through
   :class:`~b4lc_torch.checkpoints.CFVSlot`; the slot holds per-robot parameters ``[K, F]`` so the
   K exploratory episodes ``theta_k`` of one update run side by side in one batched env (the
-  network's batched-theta forward). ``K = 1`` is the paper's protocol.
+  network's batched-theta forward). ``K = 1`` is the paper's protocol. ``terrains`` M > 1 runs
+  each ``theta_k`` on M terrains and learns from its mean return (less noise in the best-sigma
+  ranking; M = 1: the paper).
 * **problem** -- :class:`ReflexProblem`: episodes on task ``rough`` (flat start, then
   structures up to ``max_height`` = 4 cm), a fresh terrain per episode drawn from the run seed
   (the env of update ``u`` is seeded from ``(seed, u)``), ending on a fall or at ``steps``
@@ -25,6 +27,7 @@ Fig. 7 is drawn (``fig7_emrl.png``).
 """
 from __future__ import annotations
 
+import functools
 import logging
 import time
 from collections.abc import Mapping, Sequence
@@ -54,6 +57,7 @@ from b4lc_torch.trainers.base import (
     resolve_preset,
     open_run,
 )
+from b4lc_torch.workers import RobotWorkers, default_threads
 
 log = logging.getLogger("b4lc_torch.train")
 
@@ -63,9 +67,10 @@ __all__ = ["EMRL_KEYS", "EMRLSettings", "ReflexProblem", "EMRLTrainer", "CFVSlot
 EMRL_KEYS = ("name", "episodes", "K", "num_best", "explore_scale", "decay", "min_scale",
              "max_episodes", "reward_gain", "rbf", "output_scale", "max_torque", "init_std",
              "max_height", "steps", "time_limit", "base_controller", "eval_every", "eval_episodes",
-             "plot_group", "num_threads", "converge_tol", "converge_patience", "common_terrain")
+             "plot_group", "num_threads", "converge_tol", "converge_patience", "common_terrain",
+             "workers", "terrains")
 EMRL_MUTABLE = ("episodes", "eval_every", "eval_episodes", "plot_group", "num_threads",
-                "converge_tol", "converge_patience")
+                "converge_tol", "converge_patience", "workers")
 RBF_KEYS = ("centers_per_dim", "low", "high", "width_factor")
 EPISODE_COLUMNS = ("update", "episode", "k", "return", "walking_steps", "fell", "episode_steps",
                    "episode_seconds", "explore_scale", "theta_norm", "update_delta_inf",
@@ -117,6 +122,8 @@ class EMRLSettings:
     converge_tol: float | None = None
     converge_patience: int = 20
     common_terrain: bool = False
+    workers: int = 1
+    terrains: int = 1
 
     @property
     def updates(self) -> int:
@@ -126,7 +133,7 @@ class EMRLSettings:
     def from_config(cls, t: Mapping[str, Any]) -> EMRLSettings:
         check_keys(t, EMRL_KEYS)
         optional = ("max_episodes", "plot_group", "num_threads", "max_torque", "converge_tol",
-                    "converge_patience", "common_terrain")
+                    "converge_patience", "common_terrain", "workers", "terrains")
         if not isinstance(t.get("common_terrain", False), bool):
             raise ConfigError(f"trainer.common_terrain: must be true or false, got {t['common_terrain']!r}")
         missing = [k for k in EMRL_KEYS if k not in t and k not in optional]
@@ -145,6 +152,8 @@ class EMRLSettings:
         if not isinstance(base, str) or not base:
             raise ConfigError(f"trainer.base_controller: must be a preset name or .yaml path, got {base!r}")
         opt_int = {k: (None if t.get(k) is None else check_int(t, k, ge=1)) for k in ("plot_group", "num_threads")}
+        workers = 1 if t.get("workers") is None else check_int(t, "workers", ge=1)
+        terrains = 1 if t.get("terrains") is None else check_int(t, "terrains", ge=1)
         return cls(
             episodes=episodes, K=K, num_best=num_best,
             explore_scale=check_float(t, "explore_scale", gt=0.0),
@@ -159,7 +168,7 @@ class EMRLSettings:
             eval_episodes=check_int(t, "eval_episodes", ge=1),
             converge_tol=check_float(t, "converge_tol", gt=0.0, none_ok=True) if "converge_tol" in t else None,
             converge_patience=check_int(t, "converge_patience", ge=1) if "converge_patience" in t else 20,
-            common_terrain=bool(t.get("common_terrain", False)),
+            common_terrain=bool(t.get("common_terrain", False)), workers=workers, terrains=terrains,
             **opt_int)
 
 
@@ -185,33 +194,53 @@ class ReflexProblem:
     """Rough-terrain episodes of the controller with a learned CFV slot (Section V-B).
 
     ``run(theta, seed)`` runs ``len(theta)`` robots, robot ``b`` with CFV parameters
-    ``theta[b]`` (``theta=None``: ``n`` robots with the network's mean ``theta``).
+    ``theta[b]`` (``theta=None``: ``n`` robots with the network's mean ``theta``). ``workers`` > 1
+    splits the robots over that many processes (:class:`~b4lc_torch.workers.RobotWorkers`),
+    each stepping its share on ``num_threads`` threads (default: the cores shared out).
     """
 
     def __init__(self, controller_config: dict, slot: CFVSlot, *, steps: int, time_limit: float,
                  max_height: float, reward_gain: float, num_threads: int | None = None,
-                 compile: bool = False):
-        from b4lc_torch.fitness import episode_mask, fell, walking_steps, xcom_return
+                 compile: bool = False, workers: int = 1):
+        from b4lc_torch.fitness import FITNESS_KEYS, episode_mask, fell, walking_steps, xcom_return
 
-        self._metrics = (episode_mask, fell, walking_steps, xcom_return)
+        self._metrics, self._keys = (episode_mask, fell, walking_steps, xcom_return), FITNESS_KEYS
         self.slot = slot
-        self.policy = B4LC(controller_config, cfv=slot, compile=compile)
         self.dt = float(controller_config["control_timestep"])
         self.steps, self.time_limit, self.max_height = steps, time_limit, max_height
         self.reward_gain, self.num_threads = reward_gain, num_threads
+        self.workers = None
+        if workers > 1:
+            self.workers = RobotWorkers(functools.partial(
+                ReflexProblem, controller_config, slot, steps=steps, time_limit=time_limit,
+                max_height=max_height, reward_gain=reward_gain,
+                num_threads=num_threads or default_threads(workers), compile=compile), workers)
+        else:
+            self.policy = B4LC(controller_config, cfv=slot, compile=compile)
 
     def run(self, theta: torch.Tensor | None, seed: int, n: int | None = None,
             terrain_seed: int | None = None) -> TensorDict:
         """TensorDict ``[n]``: ``return`` (Eq. (11)/(14)), ``walking_steps``, ``fell``,
         ``episode_steps`` (valid control steps), ``episode_seconds``. ``terrain_seed``: one
-        terrain for all robots (their initial-state noise still differs)."""
-        episode_mask, fell, walking_steps, xcom_return = self._metrics
+        terrain for all robots (their initial-state noise still differs), or a tensor ``[n]``
+        of one terrain seed per robot."""
         n = theta.shape[0] if theta is not None else int(n or 1)
+        if self.workers is None:
+            return self.robot_episodes(seed, n, theta=theta, terrain_seed=terrain_seed)
+        if theta is None:  # the workers' copies of the network do not follow its updates
+            theta = self.slot.net.theta.detach()[None].repeat(n, 1)
+        return self.workers.run("robot_episodes", seed, n, theta=theta, terrain_seed=terrain_seed)
+
+    def robot_episodes(self, seed: int, n: int, theta: torch.Tensor | None = None,
+                       terrain_seed: int | None = None) -> TensorDict:
+        """:meth:`run` in this process: ``n`` robots of one env seeded ``seed``."""
+        episode_mask, fell, walking_steps, xcom_return = self._metrics
         self.slot.set_episode_theta(theta)
         try:
             rollout = rollout_batch(self.policy, "rough", n, seed, time_limit=self.time_limit,
                                     step_limit=self.steps, terrain_seed=terrain_seed,
-                                    max_height=self.max_height, num_threads=self.num_threads)
+                                    max_height=self.max_height, num_threads=self.num_threads,
+                                    keys=self._keys)
         finally:
             self.slot.set_episode_theta(None)
         ret = xcom_return(rollout, self.reward_gain).to(torch.float64)
@@ -223,6 +252,10 @@ class ReflexProblem:
         return TensorDict({"return": ret, "walking_steps": walking_steps(rollout), "fell": fell(rollout),
                            "episode_steps": steps, "episode_seconds": steps.to(torch.float64) * self.dt},
                           batch_size=[n])
+
+    def close(self) -> None:
+        if self.workers is not None:
+            self.workers.close()
 
 
 # ---------------------------------------------------------------------------- trainer
@@ -255,7 +288,8 @@ class EMRLTrainer:
                              seed=self.seed)
         self.problem = ReflexProblem(self.base_config, self.slot, steps=s.steps, time_limit=s.time_limit,
                                      max_height=s.max_height, reward_gain=s.reward_gain,
-                                     num_threads=s.num_threads, compile=self.run["compile"])
+                                     num_threads=s.num_threads, compile=self.run["compile"],
+                                     workers=s.workers)
         history = None
         if ck is not None:
             self.loss.load_state_dict(ck["loss"])
@@ -282,18 +316,7 @@ class EMRLTrainer:
         t0 = time.perf_counter()
         scale = float(self.loss.explore_scale)
         theta_k = self.loss.explore(s.K)
-        if s.common_terrain:
-            # The K explorations and the mean policy on one terrain; each return is taken
-            # relative to the mean policy's, so that the best-sigma memory ranks policies,
-            # not how kind each episode's terrain was.
-            seed = episode_seed(self.seed, u, s.K + 1, TRAIN_STREAM)
-            both = torch.cat([theta_k, self.net.theta.detach()[None].to(theta_k.dtype)])
-            res = self.problem.run(both, seed, terrain_seed=seed)
-            reference = res["return"][-1]
-            res = res[:-1]
-            res.set("return", res["return"] / reference)
-        else:
-            res = self.problem.run(theta_k, episode_seed(self.seed, u, s.K, TRAIN_STREAM))
+        res = self.run_explorations(theta_k, u)
         self.loss.add_episodes(theta_k, res["return"])
         diag = self.loss.update()
         seconds = time.perf_counter() - t0
@@ -301,8 +324,8 @@ class EMRLTrainer:
         for k in range(s.K):
             self.logger.log("emrl_episodes", {
                 "update": u, "episode": u * s.K + k, "k": k, "return": float(res["return"][k]),
-                "walking_steps": float(res["walking_steps"][k]), "fell": bool(res["fell"][k]),
-                "episode_steps": int(res["episode_steps"][k]),
+                "walking_steps": float(res["walking_steps"][k]), "fell": float(res["fell"][k]),
+                "episode_steps": float(res["episode_steps"][k]),
                 "episode_seconds": float(res["episode_seconds"][k]), "explore_scale": scale,
                 "theta_norm": float(theta_k[k].norm()), "update_delta_inf": float(diag["delta_inf"]),
                 "return_selected_mean": float(diag["return_selected_mean"]),
@@ -313,6 +336,28 @@ class EMRLTrainer:
             out["eval_return"] = self.evaluate(u)
         self.save_checkpoint()
         return out
+
+    def run_explorations(self, theta_k: torch.Tensor, u: int) -> TensorDict:
+        """The episodes of update ``u``: each ``theta_k`` on ``terrains`` M terrains (robot
+        ``k*M + j`` runs ``theta_k`` on terrain j), every entry the mean over its M episodes
+        (``fell``: the fraction that fell). M = 1 is the paper's one episode per exploration."""
+        s = self.settings
+        m, k = s.terrains, theta_k.shape[0]
+        if s.common_terrain:
+            # The K explorations and the mean policy on the same M terrains; each return is
+            # taken relative to the mean policy's on that terrain, so that the best-sigma memory
+            # ranks policies, not how kind each episode's terrain was.
+            seed = episode_seed(self.seed, u, (k + 1) * m, TRAIN_STREAM)
+            theta = torch.cat([theta_k, self.net.theta.detach()[None].to(theta_k.dtype)])
+            res = self.problem.run(theta.repeat_interleave(m, 0), seed,
+                                   terrain_seed=(seed + torch.arange(m)).repeat(k + 1))
+            res = res.reshape(k + 1, m)
+            ret, res = res["return"], res[:-1]
+            res.set("return", ret[:-1] / ret[-1])
+        else:
+            res = self.problem.run(theta_k.repeat_interleave(m, 0),
+                                   episode_seed(self.seed, u, k * m, TRAIN_STREAM)).reshape(k, m)
+        return res.apply(lambda x: x.to(torch.float64).mean(1), batch_size=[k])
 
     def evaluate(self, u: int) -> float:
         """Return of the current mean policy on ``eval_episodes`` robots (own seed stream)."""
@@ -353,6 +398,7 @@ class EMRLTrainer:
         finally:
             bar.close()
             self.logger.close()
+            self.problem.close()
         return self.finish()
 
     def finish(self) -> dict[str, Any]:

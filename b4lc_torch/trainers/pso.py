@@ -27,6 +27,7 @@ and Fig. 6 is drawn (``fig6_pso.png``).
 """
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import re
@@ -59,6 +60,7 @@ from b4lc_torch.trainers.base import (
     make_progress,
     open_run,
 )
+from b4lc_torch.workers import RobotWorkers, default_threads
 
 log = logging.getLogger("b4lc_torch.train")
 
@@ -66,14 +68,14 @@ __all__ = ["PSO_KEYS", "PSOSettings", "MotorPatternProblem", "PSOTrainer", "epis
            "resolve_preset", "write_preset", "run_pso"]
 
 PSO_KEYS = ("name", "n_particles", "iterations", "switch_iteration", "w_global", "w_local", "c1",
-            "c2", "vmax_fraction", "bound_handling", "k1", "k2", "k3", "k4", "v_ref", "bounds",
+            "c2", "vmax_fraction", "bound_handling", "k1", "k2", "k3", "k4", "k5", "v_ref", "bounds",
             "steps", "time_limit", "base_controller", "export_preset", "num_threads",
-            "episodes_per_particle", "reevaluate_best")
+            "episodes_per_particle", "reevaluate_best", "workers")
 #: Settings a resumed run may change (the rest must match the checkpoint).
-PSO_MUTABLE = ("iterations", "export_preset", "num_threads")
+PSO_MUTABLE = ("iterations", "export_preset", "num_threads", "workers")
 PSO_COLUMNS = (["iteration", "best_so_far", "mean", "min", "max", "std", "iteration_best",
                 "n_finite", "inertia", "mean_walking_steps", "max_walking_steps", "fell",
-                "mean_f1", "mean_f2", "mean_f3", "mean_f4", "best_evaluations", "control_steps", "seconds"]
+                "mean_f1", "mean_f2", "mean_f3", "mean_f4", "mean_f5", "best_evaluations", "control_steps", "seconds"]
                + [f"best_{n}" for n in PARAM_NAMES])
 
 
@@ -105,11 +107,14 @@ class PSOSettings:
     num_threads: int | None
     episodes_per_particle: int = 1
     reevaluate_best: int = 0
+    workers: int = 1
+    k5: float = 0.0
 
     @classmethod
     def from_config(cls, t: Mapping[str, Any]) -> PSOSettings:
         check_keys(t, PSO_KEYS)
-        optional = ("export_preset", "num_threads", "episodes_per_particle", "reevaluate_best")
+        optional = ("export_preset", "num_threads", "episodes_per_particle", "reevaluate_best",
+                    "workers", "k5")
         missing = [k for k in PSO_KEYS if k not in t and k not in optional]
         if missing:
             raise ConfigError(f"trainer.{missing[0]}: missing setting")
@@ -138,7 +143,9 @@ class PSOSettings:
             episodes_per_particle=(check_int(t, "episodes_per_particle", ge=1)
                                    if t.get("episodes_per_particle") is not None else 1),
             reevaluate_best=(check_int(t, "reevaluate_best", ge=0)
-                             if t.get("reevaluate_best") is not None else 0))
+                             if t.get("reevaluate_best") is not None else 0),
+            workers=check_int(t, "workers", ge=1) if t.get("workers") is not None else 1,
+            k5=check_float(t, "k5", ge=0.0) if t.get("k5") is not None else 0.0)
 
 
 def _check_bounds(bounds: Any) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -184,26 +191,37 @@ class MotorPatternProblem:
         steps: walking steps that end an episode as a success (30 in the paper).
         time_limit: seconds after which an episode is cut (safety net; the fitness uses the
             steps up to it).
-        weights: ``(k1, k2, k3, k4)`` of Eq. (5).
+        weights: ``(k1, k2, k3, k4)`` of Eq. (5), optionally ``k5`` (effort term,
+            :func:`~b4lc_torch.fitness.fitness_terms`).
         v_ref: reference speed of Eq. (8).
         num_threads: env stepping threads (default: all cores).
         compile: ``torch.compile`` the controller (see :class:`~b4lc_torch.control.B4LC`).
         episodes: episodes per particle (different initial-state noise); the fitness terms are
             their means. 1 is the paper's protocol; more keeps a lucky episode from becoming
             the swarm's best.
+        workers: processes the robots are split over (:class:`~b4lc_torch.workers.RobotWorkers`;
+            1: this process). Each worker steps its share on ``num_threads`` threads (default:
+            the cores shared out).
     """
 
     def __init__(self, controller_config: dict, *, steps: int, time_limit: float,
-                 weights: tuple[float, float, float, float], v_ref: float, num_threads: int | None = None,
-                 task: str = "walk", compile: bool = False, episodes: int = 1):
-        from b4lc_torch.fitness import fitness  # fails here, before any simulation, if missing
+                 weights: tuple[float, ...], v_ref: float, num_threads: int | None = None,
+                 task: str = "walk", compile: bool = False, episodes: int = 1, workers: int = 1):
+        from b4lc_torch.fitness import FITNESS_KEYS, fitness  # fails here, before any simulation
 
-        self._fitness = fitness
+        self._fitness, self._keys = fitness, FITNESS_KEYS
         self.config = controller_config
         self.steps, self.time_limit, self.weights, self.v_ref = steps, time_limit, weights, v_ref
         self.num_threads, self.task, self.episodes = num_threads, task, int(episodes)
         self.dt = float(controller_config["control_timestep"])
-        self.policy = B4LC(controller_config, cfv=None, compile=compile)
+        self.workers = None
+        if workers > 1:
+            self.workers = RobotWorkers(functools.partial(
+                MotorPatternProblem, controller_config, steps=steps, time_limit=time_limit,
+                weights=weights, v_ref=v_ref, num_threads=num_threads or default_threads(workers),
+                task=task, compile=compile), workers)
+        else:
+            self.policy = B4LC(controller_config, cfv=None, compile=compile)
 
     def evaluate(self, positions: torch.Tensor, seed: int) -> TensorDict:
         """Fitness of each row of ``positions`` ``[N, 6]`` on N robots of an env seeded with
@@ -222,17 +240,32 @@ class MotorPatternProblem:
         params = positions.detach().to(torch.float32).repeat_interleave(m, dim=0)
         if best_episodes:
             params = torch.cat([params, best.detach().to(torch.float32).expand(best_episodes, -1)])
-        rollout = rollout_batch(self.policy, self.task, len(params), seed, time_limit=self.time_limit,
-                                step_limit=self.steps, num_threads=self.num_threads,
-                                inputs={("b4lc", "motor_params"): params})
-        k1, k2, k3, k4 = self.weights
-        out = self._fitness(rollout, k1, k2, k3, k4, self.v_ref)
+        if self.workers is None:
+            out = self.robot_fitness(seed, len(params), params=params)
+        else:
+            out = self.workers.run("robot_fitness", seed, len(params), params=params)
+        control_steps = int(out["control_steps"].max())
+        del out["control_steps"]
         best_fitness, out = out["fitness"][n * m:].to(torch.float64), out[:n * m]
         if m > 1:
             out = out.apply(lambda x: x.to(torch.float64).view(n, m, *x.shape[1:]).nanmean(1),
                             batch_size=[n])
-        out.set("control_steps", torch.full((n,), rollout.shape[1], dtype=torch.int64))
+        out.set("control_steps", torch.full((n,), control_steps, dtype=torch.int64))
         return out, best_fitness
+
+    def robot_fitness(self, seed: int, n: int, params: torch.Tensor) -> TensorDict:
+        """Eqs. (5)-(9) of ``n`` robots in one env seeded ``seed``, robot i with the motor
+        parameters ``params[i]``; ``"control_steps"``: the env's control steps."""
+        rollout = rollout_batch(self.policy, self.task, n, seed, time_limit=self.time_limit,
+                                step_limit=self.steps, num_threads=self.num_threads,
+                                inputs={("b4lc", "motor_params"): params}, keys=self._keys)
+        out = self._fitness(rollout, *self.weights, v_ref=self.v_ref)
+        out.set("control_steps", torch.full((n,), rollout.shape[1], dtype=torch.int64))
+        return out
+
+    def close(self) -> None:
+        if self.workers is not None:
+            self.workers.close()
 
 
 # ---------------------------------------------------------------------------- trainer
@@ -275,9 +308,9 @@ class PSOTrainer:
             s.lower, s.upper, n_particles=s.n_particles, c1=s.c1, c2=s.c2, inertia=self.inertia,
             bound_handling=s.bound_handling, vmax_fraction=s.vmax_fraction, seed=self.seed)
         self.problem = MotorPatternProblem(self.base_config, steps=s.steps, time_limit=s.time_limit,
-                                           weights=(s.k1, s.k2, s.k3, s.k4), v_ref=s.v_ref,
+                                           weights=(s.k1, s.k2, s.k3, s.k4, s.k5), v_ref=s.v_ref,
                                            num_threads=s.num_threads, compile=self.run["compile"],
-                                           episodes=s.episodes_per_particle)
+                                           episodes=s.episodes_per_particle, workers=s.workers)
         history = None
         if ck is not None:
             self.searcher.load_state_dict(ck["searcher"])
@@ -314,7 +347,7 @@ class PSOTrainer:
                "mean_walking_steps": _nanmean(result["walking_steps"]),
                "max_walking_steps": float(result["walking_steps"].max()),
                "fell": int(result["fell"].sum()),
-               **{f"mean_{k}": _nanmean(result[k]) for k in ("f1", "f2", "f3", "f4")},
+               **{f"mean_{k}": _nanmean(result[k]) for k in ("f1", "f2", "f3", "f4", "f5")},
                "best_evaluations": self.searcher.best_evaluations,
                "control_steps": int(result["control_steps"][0]),
                "seconds": time.perf_counter() - t0,
@@ -345,6 +378,7 @@ class PSOTrainer:
         finally:
             bar.close()
             self.logger.close()
+            self.problem.close()
         return self.finish()
 
     def finish(self) -> dict[str, Any]:

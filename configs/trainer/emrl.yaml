@@ -23,7 +23,10 @@ base_controller: optimized # falls back to hand_tuned (log line) while configs/c
 eval_every: 10             # evaluate the mean policy every N updates (0: never)
 eval_episodes: 1           # robots per evaluation
 plot_group: null           # Fig. 7: episodes per point (null: one point per update; with K=1 try 10)
-num_threads: null          # env stepping threads (null: all cores)
+num_threads: null          # env stepping threads (null: all cores, shared out among the workers)
+workers: 2                 # processes the robots are split over (1: this process); 2 on 2 cores:
+                           #   one's control step overlaps the other's physics, ~20 % faster
+terrains: 1                # episodes (terrains) per exploration theta_k, returns averaged (1: the paper)
 common_terrain: false      # true: the K episodes of an update share one terrain with a run of the mean
                            #   policy, returns taken relative to it (the paper: false, raw returns)
 converge_tol: null         # stop once theta moved less than this (max-norm) in each of the last

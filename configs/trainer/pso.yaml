@@ -14,8 +14,10 @@ bound_handling: reflect    # reflect | clamp
 # mean (V_ref - V)^2 in cyclic walking, mean Lock Hip torque (N m). The paper gives no values.
 k1: 1.0
 k2: 1.0
-k3: 5.0
+k3: 50.0                   # the speed term must outweigh the ΔXcom a slower gait saves
 k4: 0.02
+k5: 0.0                    # effort term, not in the paper (0 = Eq. (5)): - k5 * mean |torque| of the
+                           #   sagittal hips and ankles (~180 N m); f4 hardly depends on the motor patterns
 v_ref: 1.2                 # m/s (Sec. VI-A)
 bounds:                    # search space, Eq. (4): [lower, upper]
   T_a1: [0.0, 0.6]
@@ -25,10 +27,13 @@ bounds:                    # search space, Eq. (4): [lower, upper]
   T_h2: [0.4, 0.7]
   A_h: [0.0, 1.0]
 steps: 30                  # walking steps that end an episode as a success (or a fall ends it)
-episodes_per_particle: 1   # episodes (noise seeds) averaged per particle; 1 = the paper's single test
+episodes_per_particle: 2   # episodes (noise seeds) averaged per particle; 1 = the paper's single test, with
+                           #   which a lucky episode of a fragile particle leads the swarm
 reevaluate_best: 0         # further episodes of the global best per iteration, averaged into its fitness
                            #   (0 = the paper; >0 keeps one lucky episode from leading the swarm)
-time_limit: 25.0           # s, safety net for a robot that neither falls nor walks
+time_limit: 20.0           # s, safety net for a robot that neither falls nor walks
 base_controller: hand_tuned   # preset name (configs/controller/<name>.yaml) or a .yaml path
 export_preset: null        # also write the result here, e.g. configs/controller/optimized.yaml (used by trainer=emrl)
-num_threads: null          # env stepping threads (null: all cores)
+num_threads: null          # env stepping threads (null: all cores, shared out among the workers)
+workers: 2                 # processes the robots are split over (1: this process); 2 on 2 cores:
+                           #   one's control step overlaps the other's physics, ~20 % faster
