@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 import torch
 import yaml
+from tensordict import TensorDict
 from hydra import compose, initialize_config_dir
 
 from b4lc_torch import evaluation
@@ -410,3 +411,32 @@ def test_emrl_common_terrain_relative_returns(tmp_path, terrains):
     assert torch.isfinite(trainer.loss.memory["episode_return"]).all()
     with pytest.raises(Exception, match="common_terrain"):
         make_trainer(make_cfg(tmp_path / "bad", *overrides, "trainer.common_terrain=3"))
+
+
+def test_pso_final_validation_picks_the_best_mean(tmp_path):
+    """final_validation=V: personal bests + global best rerun V times; the best mean is exported."""
+    trainer = make_trainer(make_cfg(tmp_path / "v", *PSO_TINY, "trainer.iterations=1",
+                                    "trainer.final_validation=3"))
+    trainer.step()
+    swarm = trainer.searcher.swarm
+    calls = []
+
+    def fake_evaluate(positions, seed):
+        calls.append((positions.clone(), seed))
+        f = torch.zeros(len(positions))
+        f[3:6] = torch.tensor([5.0, 7.0, 6.0])  # candidate 1 (personal best 1): mean 6
+        f[0] = 100.0                            # candidate 0: one lucky run, mean 33.3 ...
+        f[1:3] = -1e9                           # ... but two falls
+        return TensorDict({"fitness": f, "fell": torch.zeros(len(positions))}, batch_size=[len(positions)])
+
+    trainer.problem.evaluate = fake_evaluate
+    best, summary = trainer.validate()
+    positions, _ = calls[0]
+    assert len(positions) == 3 * (4 + 1)  # V runs of 4 personal bests + the global best
+    assert torch.equal(positions[::3][:4], swarm["best_position"])
+    assert summary["candidate"] == 1 and summary["mean_fitness"] == pytest.approx(6.0)
+    assert torch.equal(best, swarm["best_position"][1])
+    out = trainer.finish()
+    preset = yaml.safe_load(out["preset"].read_text())
+    assert preset["motor_patterns"]["params"] == pytest.approx(best.tolist())
+    assert out["validation"]["candidate"] == 1

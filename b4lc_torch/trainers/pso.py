@@ -70,9 +70,10 @@ __all__ = ["PSO_KEYS", "PSOSettings", "MotorPatternProblem", "PSOTrainer", "epis
 PSO_KEYS = ("name", "n_particles", "iterations", "switch_iteration", "w_global", "w_local", "c1",
             "c2", "vmax_fraction", "bound_handling", "k1", "k2", "k3", "k4", "k5", "v_ref", "bounds",
             "steps", "time_limit", "base_controller", "export_preset", "num_threads",
-            "episodes_per_particle", "reevaluate_best", "workers")
+            "episodes_per_particle", "reevaluate_best", "workers", "final_validation")
 #: Settings a resumed run may change (the rest must match the checkpoint).
-PSO_MUTABLE = ("iterations", "export_preset", "num_threads", "workers")
+PSO_MUTABLE = ("iterations", "export_preset", "num_threads", "workers", "final_validation")
+VALIDATION_STREAM = 1  # episode_seed stream of the final validation (iterations use stream 0)
 PSO_COLUMNS = (["iteration", "best_so_far", "mean", "min", "max", "std", "iteration_best",
                 "n_finite", "inertia", "mean_walking_steps", "max_walking_steps", "fell",
                 "mean_f1", "mean_f2", "mean_f3", "mean_f4", "mean_f5", "best_evaluations", "control_steps", "seconds"]
@@ -109,12 +110,13 @@ class PSOSettings:
     reevaluate_best: int = 0
     workers: int = 1
     k5: float = 0.0
+    final_validation: int = 0
 
     @classmethod
     def from_config(cls, t: Mapping[str, Any]) -> PSOSettings:
         check_keys(t, PSO_KEYS)
         optional = ("export_preset", "num_threads", "episodes_per_particle", "reevaluate_best",
-                    "workers", "k5")
+                    "workers", "k5", "final_validation")
         missing = [k for k in PSO_KEYS if k not in t and k not in optional]
         if missing:
             raise ConfigError(f"trainer.{missing[0]}: missing setting")
@@ -145,7 +147,9 @@ class PSOSettings:
             reevaluate_best=(check_int(t, "reevaluate_best", ge=0)
                              if t.get("reevaluate_best") is not None else 0),
             workers=check_int(t, "workers", ge=1) if t.get("workers") is not None else 1,
-            k5=check_float(t, "k5", ge=0.0) if t.get("k5") is not None else 0.0)
+            k5=check_float(t, "k5", ge=0.0) if t.get("k5") is not None else 0.0,
+            final_validation=(check_int(t, "final_validation", ge=0)
+                              if t.get("final_validation") is not None else 0))
 
 
 def _check_bounds(bounds: Any) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -371,32 +375,60 @@ class PSOTrainer:
         bar = make_progress(s.iterations, min(self.searcher.iteration, s.iterations), "pso",
                             self.run["progress"])
         try:
-            while self.searcher.iteration < s.iterations:
-                row = self.step()
-                bar.update(1)
-                bar.set_postfix(best=f"{row['best_so_far']:.4g}", mean=f"{row['mean']:.4g}")
+            try:
+                while self.searcher.iteration < s.iterations:
+                    row = self.step()
+                    bar.update(1)
+                    bar.set_postfix(best=f"{row['best_so_far']:.4g}", mean=f"{row['mean']:.4g}")
+            finally:
+                bar.close()
+                self.logger.close()
+            return self.finish()
         finally:
-            bar.close()
-            self.logger.close()
             self.problem.close()
-        return self.finish()
+
+    def validate(self) -> tuple[torch.Tensor, dict[str, Any]]:
+        """Final validation (``final_validation`` V > 0): every personal best and the global best
+        run V more times (``V x episodes_per_particle`` episodes each, own seed stream); returns
+        the candidate with the best mean fitness and a summary. The global best is the maximum
+        over thousands of noisy evaluations, often a lucky one; this picks by fresh episodes."""
+        v, swarm = self.settings.final_validation, self.searcher.swarm
+        candidates = torch.cat([swarm["best_position"], self.searcher.best_position[None]])
+        n = len(candidates)
+        robots = n * v * self.settings.episodes_per_particle
+        out = self.problem.evaluate(candidates.repeat_interleave(v, dim=0),
+                                    episode_seed(self.seed, self.searcher.iteration, robots, VALIDATION_STREAM))
+        f = out["fitness"].to(torch.float64).view(n, v)
+        mean = torch.where(torch.isfinite(f), f, torch.full_like(f, -math.inf)).mean(1)
+        k = int(mean.argmax())
+        summary = {"candidate": k, "is_global_best": k == n - 1, "mean_fitness": float(mean[k]),
+                   "global_best_mean_fitness": float(mean[-1]), "fell": float(out["fell"].view(n, v)[k].mean())}
+        log.info("final validation (%d x %d episodes per candidate): candidate %d, mean fitness %.4g "
+                 "(global best: %.4g)", v, self.settings.episodes_per_particle, k, mean[k], mean[-1])
+        return candidates[k], summary
 
     def finish(self) -> dict[str, Any]:
         from b4lc_torch.plots import plot_pso
 
-        best = self.searcher.best_position
+        best, validation = self.searcher.best_position, None
+        header = (f"PSO run {self.run_dir} (seed {self.seed}): best fitness "
+                  f"{float(self.searcher.best_fitness):.6g} after {self.searcher.iteration} iterations")
+        if self.settings.final_validation:
+            best, validation = self.validate()
+            header += (f"\nfinal validation: candidate {validation['candidate']}, mean fitness "
+                       f"{validation['mean_fitness']:.6g} (global best {validation['global_best_mean_fitness']:.6g})")
         preset = self.run_dir / "optimized.yaml"
-        write_preset(self.settings.base_controller, best.tolist(), preset,
-                     header=f"PSO run {self.run_dir} (seed {self.seed}): best fitness "
-                            f"{float(self.searcher.best_fitness):.6g} after {self.searcher.iteration} iterations")
+        write_preset(self.settings.base_controller, best.tolist(), preset, header=header)
         if self.settings.export_preset:
             write_preset(self.settings.base_controller, best.tolist(), Path(self.settings.export_preset),
                          header=f"exported from {preset}")
             log.info("exported the optimized preset to %s", self.settings.export_preset)
         fig = plot_pso(self.logger.path("pso"), self.run_dir / "fig6_pso.png")
-        log.info("PSO done: best fitness %.6g at %s -> %s, %s", float(self.searcher.best_fitness),
-                 [round(x, 4) for x in best.tolist()], preset, fig)
+        log.info("PSO done: global best fitness %.6g; exported %s%s -> %s, %s",
+                 float(self.searcher.best_fitness), [round(x, 4) for x in best.tolist()],
+                 " (validated)" if validation else "", preset, fig)
         return {"best_position": best, "best_fitness": self.searcher.best_fitness, "preset": preset,
+                "validation": validation,
                 "figure": fig, "checkpoint": self.checkpoint_path, "csv": self.logger.path("pso")}
 
 

@@ -31,6 +31,8 @@ episodes_per_particle: 2   # episodes (noise seeds) averaged per particle; 1 = t
                            #   which a lucky episode of a fragile particle leads the swarm
 reevaluate_best: 0         # further episodes of the global best per iteration, averaged into its fitness
                            #   (0 = the paper; >0 keeps one lucky episode from leading the swarm)
+final_validation: 0        # at the end, V more runs of every personal best and of the global best; the
+                           #   preset gets the best mean (0: the global best, as the paper)
 time_limit: 20.0           # s, safety net for a robot that neither falls nor walks
 base_controller: hand_tuned   # preset name (configs/controller/<name>.yaml) or a .yaml path
 export_preset: null        # also write the result here, e.g. configs/controller/optimized.yaml (used by trainer=emrl)
