@@ -192,10 +192,12 @@ def fitness_terms(td: TensorDictBase, v_ref: float = V_REF, dt: float | None = N
     * ``f4 = Σ_i τ^h_i / i_t`` (Eq. 9): mean over *all* valid control steps of the Lock Hip
       braking torque ``|τ_LH,left| + |τ_LH,right|`` (N m). Lock Hip fires in short bursts at the
       end of the swing, so every control step is used rather than the 25 ms grid.
-    * ``f5`` (not in the paper; weight ``k5`` of :func:`fitness`, 0 by default): mean over all valid
-      control steps of :func:`sagittal_torque` (N m), the torque at the joints of Table I: an
-      effort term. In this controller Lock Hip is a PD reflex whose torque (f4) hardly depends on
-      the motor patterns, so f4 alone does not make PSO prefer less torque.
+    * ``f5`` (not in the paper; weight ``k5`` of :func:`fitness`, 0 by default):
+      ``Σ_i τ^s_i / s_w``, the :func:`sagittal_torque` (N m) accumulated over the valid 25 ms
+      samples per walking step, i.e. Table I's two torque columns (accumulated per cycle = two
+      steps) as one effort term. In this controller Lock Hip is a PD reflex whose torque (f4)
+      hardly depends on the motor patterns, so f4 alone does not make PSO prefer less torque;
+      per step rather than per second, so a slower cadence does not look cheaper.
     """
     mask = episode_mask(td)
     samples = sample_mask(td, dt=dt)
@@ -207,7 +209,7 @@ def fitness_terms(td: TensorDictBase, v_ref: float = V_REF, dt: float | None = N
     f3 = torch.where(n_cyc > 0, _masked_sum(err2, cyc) / n_cyc.clamp_min(1),
                      torch.full_like(s_w, float(v_ref) ** 2))
     f4 = _masked_sum(lock_hip_torque(td), mask) / mask.sum(1).clamp_min(1)
-    f5 = _masked_sum(sagittal_torque(td), mask) / mask.sum(1).clamp_min(1)
+    f5 = _masked_sum(sagittal_torque(td), samples) / s_w.clamp_min(1.0)
     return TensorDict({"f1": s_w.clone(), "f2": f2, "f3": f3.to(s_w.dtype), "f4": f4.to(s_w.dtype),
                        "f5": f5.to(s_w.dtype),
                        "walking_steps": s_w, "fell": fell(td), "n_samples": samples.sum(1),

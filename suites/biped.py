@@ -138,15 +138,17 @@ class Biped(base.Task):
     beyond ``max_roll`` or pelvis below ``min_height`` (paper Section V-A), a diverging
     simulation, or a stall: the pelvis advanced less than ``stall_distance`` m during a whole
     ``stall_window`` s (``None``: never). ``step_limit`` (walking steps, None = unlimited) ends
-    it as success (truncation).
+    it as success (truncation). Rough ground: structures up to ``max_height`` m, ``density`` of
+    them per m² (:func:`suites.terrain.structures`), from ``terrain_seed`` or the task's RNG.
     """
 
     def __init__(self, max_height: float = 0.0, terrain_seed: int | None = None,
                  v_ref: float = V_REF, init_noise: float = 0.02, flat_length: float = 3.5,
                  max_pitch: float = 0.8, max_roll: float = 0.6, min_height: float = 0.6,
                  step_limit: int | None = None, stall_window: float | None = 2.0,
-                 stall_distance: float = 0.2, rough: bool = False, random=None):
-        checks = {"max_height": max_height, "v_ref": v_ref, "init_noise": init_noise,
+                 stall_distance: float = 0.2, density: float = terrain.DENSITY, rough: bool = False,
+                 random=None):
+        checks = {"max_height": max_height, "density": density, "v_ref": v_ref, "init_noise": init_noise,
                   "flat_length": flat_length, "max_pitch": max_pitch, "max_roll": max_roll,
                   "min_height": min_height, "stall_distance": stall_distance}
         for key, value in checks.items():
@@ -156,6 +158,7 @@ class Biped(base.Task):
             raise ValueError(f"biped task kwarg 'step_limit' must be >= 1 or None, got {step_limit!r}")
         self.max_height, self.terrain_seed, self.rough = float(max_height), terrain_seed, rough
         self.v_ref, self.init_noise, self.flat_length = v_ref, init_noise, flat_length
+        self.density = float(density)
         self.fall_limits = dict(max_pitch=max_pitch, max_roll=max_roll, min_height=min_height)
         if stall_window is not None and not stall_window > 0:
             raise ValueError(f"biped task kwarg 'stall_window' must be > 0 or None, got {stall_window!r}")
@@ -175,7 +178,8 @@ class Biped(base.Task):
                else np.random.RandomState(self.terrain_seed))
         nrow, ncol = model.hfield_nrow[0], model.hfield_ncol[0]
         sx, sy = model.hfield_size[0][:2]
-        return terrain.structures(rng, nrow, ncol, sx, sy, self.max_height, self.flat_length)
+        return terrain.structures(rng, nrow, ncol, sx, sy, self.max_height, self.flat_length,
+                                  density=self.density)
 
     def initialize_episode(self, physics: Physics) -> None:
         self.heights = self.make_terrain(physics.model)

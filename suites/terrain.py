@@ -8,9 +8,12 @@ from __future__ import annotations
 
 import numpy as np
 
+#: Structures per square metre of rough ground (task kwarg ``density``).
+DENSITY = 1.2
+
 
 def structures(rng: np.random.RandomState, nrow: int, ncol: int, size_x: float, size_y: float,
-               max_height: float, flat_length: float, density: float = 1.2,
+               max_height: float, flat_length: float, density: float = DENSITY,
                ramp: float = 0.05) -> np.ndarray:
     """Heights in metres, shape ``[nrow, ncol]`` (rows along y, columns along x).
 

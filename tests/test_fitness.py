@@ -123,16 +123,18 @@ def test_f4_mean_lock_hip_torque_both_legs():
     assert F.fitness_terms(td)["f4"].item() == pytest.approx(4.0)
 
 
-def test_f5_mean_sagittal_hip_and_ankle_torque():
-    td = make_td(B=1, T=30, dt=0.002)
+def test_f5_sagittal_hip_and_ankle_torque_per_walking_step_at_25ms():
+    td = make_td(B=1, T=50, dt=0.005)                   # k = 5 rows per 25 ms sample
     td["action"][..., list(F.HIP_COLUMNS)] = torch.tensor([-10.0, 20.0])
     td["action"][..., list(F.ANKLE_COLUMNS)] = torch.tensor([5.0, -1.0])
+    td["action"][:, 1::5] = 500.0                       # between samples: not counted
     td["action"][..., 0] = 999.0                        # another joint: not counted
-    td["action"][0, 21:] = 1000.0                       # after the fall: ignored
-    end_at(td, 0, 20)
-    assert F.fitness_terms(td)["f5"].item() == pytest.approx(36.0)
+    td["action"][0, 25:] = 1000.0                       # after the fall: ignored
+    td["next", "step_count"][:] = 3.0
+    end_at(td, 0, 24)                                   # samples 0, 5, 10, 15, 20
+    assert F.fitness_terms(td)["f5"].item() == pytest.approx(5 * 36.0 / 3)
     k = dict(k1=1.0, k2=0.0, k3=0.0, k4=0.0)
-    assert (F.fitness(td, **k)["fitness"] - F.fitness(td, **k, k5=0.5)["fitness"]).item() == pytest.approx(18.0)
+    assert (F.fitness(td, **k)["fitness"] - F.fitness(td, **k, k5=0.5)["fitness"]).item() == pytest.approx(30.0)
 
 
 def test_flight_fraction_counts_cyclic_rows_with_no_foot_down():

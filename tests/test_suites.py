@@ -101,6 +101,8 @@ def test_bad_task_kwargs():
         suites.load("biped", "walk", task_kwargs={"v_ref": float("nan")})
     with pytest.raises(ValueError, match="step_limit"):
         suites.load("biped", "walk", task_kwargs={"step_limit": 0})
+    with pytest.raises(ValueError, match="density"):
+        suites.load("biped", "rough", task_kwargs={"density": -1.0})
 
 
 # -- terrain ------------------------------------------------------------------------------------
@@ -150,6 +152,12 @@ def test_model_hfield_matches_terrain(seed, max_height):
                          None, 1, -1, geom)
     assert geom[0] == model.geom("terrain").id
     assert 1.0 - dist == pytest.approx(heights.max(), abs=1e-5)
+
+
+def test_terrain_density_task_kwarg():
+    # More structures per m² cover more of the rough ground; 0 leaves it flat.
+    cover = {d: np.count_nonzero(_heights(random=3, density=d)[1]) for d in (0.0, 1.2, 4.0)}
+    assert cover[0.0] == 0 and 0 < cover[1.2] < cover[4.0]
 
 
 def _heights(**task_kwargs):

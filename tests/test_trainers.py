@@ -427,7 +427,9 @@ def test_pso_final_validation_picks_the_best_mean(tmp_path):
         f[3:6] = torch.tensor([5.0, 7.0, 6.0])  # candidate 1 (personal best 1): mean 6
         f[0] = 100.0                            # candidate 0: one lucky run, mean 33.3 ...
         f[1:3] = -1e9                           # ... but two falls
-        return TensorDict({"fitness": f, "fell": torch.zeros(len(positions))}, batch_size=[len(positions)])
+        fell = torch.zeros(len(positions), dtype=torch.bool)  # bool, as the real problem's
+        fell[4] = True
+        return TensorDict({"fitness": f, "fell": fell}, batch_size=[len(positions)])
 
     trainer.problem.evaluate = fake_evaluate
     best, summary = trainer.validate()
@@ -435,6 +437,7 @@ def test_pso_final_validation_picks_the_best_mean(tmp_path):
     assert len(positions) == 3 * (4 + 1)  # V runs of 4 personal bests + the global best
     assert torch.equal(positions[::3][:4], swarm["best_position"])
     assert summary["candidate"] == 1 and summary["mean_fitness"] == pytest.approx(6.0)
+    assert summary["fell"] == pytest.approx(1 / 3)
     assert torch.equal(best, swarm["best_position"][1])
     out = trainer.finish()
     preset = yaml.safe_load(out["preset"].read_text())

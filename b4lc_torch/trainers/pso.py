@@ -402,7 +402,7 @@ class PSOTrainer:
         mean = torch.where(torch.isfinite(f), f, torch.full_like(f, -math.inf)).mean(1)
         k = int(mean.argmax())
         summary = {"candidate": k, "is_global_best": k == n - 1, "mean_fitness": float(mean[k]),
-                   "global_best_mean_fitness": float(mean[-1]), "fell": float(out["fell"].view(n, v)[k].mean())}
+                   "global_best_mean_fitness": float(mean[-1]), "fell": float(out["fell"].view(n, v)[k].float().mean())}
         log.info("final validation (%d x %d episodes per candidate): candidate %d, mean fitness %.4g "
                  "(global best: %.4g)", v, self.settings.episodes_per_particle, k, mean[k], mean[-1])
         return candidates[k], summary

@@ -1,11 +1,12 @@
-# exported from outputs/pso_full3/optimized.yaml
-# base preset: configs/controller/hand_tuned.yaml
-# B4LC with the PSO-optimized motor patterns (python scripts/train.py trainer=pso seed=0
-# trainer.episodes_per_particle=2 trainer.k3=50 trainer.time_limit=20, 200 x 20, 37.5 min);
-# every other value is hand_tuned's (landing_offset: -0.2 set in all presets after that run). The cfv section holds PI gains searched for this gait on 4 cm
-# rough ground (scripts/tune_reflexes.py --cfv pi --gains cfv.kp cfv.ki cfv.max_torque --task rough
-# --max-height 0.04 --particles 12 --seeds 2 --seconds 15 --iterations 10, around kp 15, ki 5,
-# max 30): the PI baseline of the EM-RL comparison. Units: s, rad, N, N m, m/s.
+# B4LC with the PSO-optimized motor patterns: python scripts/train.py trainer=pso seed=0
+# trainer.k5=0.004 trainer.episodes_per_particle=1 trainer.final_validation=10 (200 x 20, switch at
+# 160; 25.1 min of iterations + 36 s of final validation on 2 workers, session 5); the final
+# validation picked personal best 18 (mean fitness 14.45 over 10 fresh episodes; the global best:
+# 2.75). Every other value is hand_tuned's, except the cfv section: PI gains searched for this gait
+# on 4 cm rough ground, the PI baseline of the EM-RL comparison: scripts/tune_reflexes.py --preset
+# configs/controller/optimized.yaml --cfv pi --gains cfv.kp cfv.ki cfv.max_torque --task rough
+# --max-height 0.04 --particles 12 --seeds 2 --seconds 15 --iterations 10, from the previous
+# optimized preset's kp 20.6, ki 5.83, max 29. Units: s, rad, N, N m, m/s.
 # Sign conventions are those of suites/biped.xml (hip_y > 0 extension, ankle_y > 0 plantar-flexion).
 control_timestep: 0.002      # s; must equal the env's control_timestep
 v_ref: 1.2                   # m/s, reference walking speed (paper Section VI-A)
@@ -27,7 +28,7 @@ phases:
 motor_patterns:
   # [T_a1, T_a2, A_a, T_h1, T_h2, A_h]: Leg Propel (ankle) and Active Hip Swing (hip).
   # T1, T2 are fractions of the constant T3; A is a fraction of max_torque (bounds: Eq. (4)).
-  params: [0.24278044145744512, 0.6234243176498944, 0.5970211344750465, 0.23983382113072374, 0.6974137931283326, 0.24436974880467788]
+  params: [0.20549015818899724, 0.8392575564224535, 0.09843101102563737, 0.1678626881508038, 0.43517454430011315, 0.2514657823591342]
   lp_duration: 0.25          # T3 of Leg Propel, s
   ahs_duration: 0.35         # T3 of Active Hip Swing, s
   lp_max_torque: 200.0       # N m (the ankle_y limit)
@@ -94,9 +95,9 @@ ankle:
 
 cfv:
   kind: "off"                # pi | off | path to a learned CFV checkpoint
-  kp: 20.6
-  ki: 5.83
-  max_torque: 29.0
+  kp: 15.9
+  ki: 5.12
+  max_torque: 29.4
   update_period: 0.025       # s; a new CFV action every 25 ms, held in between (paper IV-C)
 
 xcom:

@@ -16,8 +16,9 @@ k1: 1.0
 k2: 1.0
 k3: 50.0                   # the speed term must outweigh the ΔXcom a slower gait saves
 k4: 0.02
-k5: 0.0                    # effort term, not in the paper (0 = Eq. (5)): - k5 * mean |torque| of the
-                           #   sagittal hips and ankles (~180 N m); f4 hardly depends on the motor patterns
+k5: 0.0                    # effort term, not in the paper (0 = Eq. (5)): - k5 * |torque| of the sagittal
+                           #   hips and ankles accumulated per walking step (~2,200 N m at 25 ms samples,
+                           #   Table I's torque columns); f4 hardly depends on the motor patterns
 v_ref: 1.2                 # m/s (Sec. VI-A)
 bounds:                    # search space, Eq. (4): [lower, upper]
   T_a1: [0.0, 0.6]
