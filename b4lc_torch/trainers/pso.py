@@ -282,6 +282,11 @@ def _stats(f: torch.Tensor) -> dict[str, float]:
             "std": float(fin.std(unbiased=False)), "n_finite": int(fin.numel())}
 
 
+def _worst_if_nonfinite(f: torch.Tensor) -> torch.Tensor:
+    """``f`` with NaN / inf fitness (diverged episodes) as ``-inf``: never the best."""
+    return torch.where(torch.isfinite(f), f, torch.full_like(f, -math.inf))
+
+
 def _nanmean(x: torch.Tensor) -> float:
     x = x.to(torch.float64)
     return float(x[torch.isfinite(x)].mean()) if torch.isfinite(x).any() else float("nan")
@@ -345,9 +350,8 @@ class PSOTrainer:
         self.searcher.tell(f)
         st = _stats(f)
         best = self.searcher.best_position.tolist()
-        finite_f = torch.where(torch.isfinite(f), f, torch.full_like(f, -math.inf))
         row = {"iteration": it, "best_so_far": float(self.searcher.best_fitness), **st,
-               "iteration_best": float(finite_f.max()), "inertia": float(inertia),
+               "iteration_best": float(_worst_if_nonfinite(f).max()), "inertia": float(inertia),
                "mean_walking_steps": _nanmean(result["walking_steps"]),
                "max_walking_steps": float(result["walking_steps"].max()),
                "fell": int(result["fell"].sum()),
@@ -399,7 +403,7 @@ class PSOTrainer:
         out = self.problem.evaluate(candidates.repeat_interleave(v, dim=0),
                                     episode_seed(self.seed, self.searcher.iteration, robots, VALIDATION_STREAM))
         f = out["fitness"].to(torch.float64).view(n, v)
-        mean = torch.where(torch.isfinite(f), f, torch.full_like(f, -math.inf)).mean(1)
+        mean = _worst_if_nonfinite(f).mean(1)
         k = int(mean.argmax())
         summary = {"candidate": k, "is_global_best": k == n - 1, "mean_fitness": float(mean[k]),
                    "global_best_mean_fitness": float(mean[-1]), "fell": float(out["fell"].view(n, v)[k].float().mean())}
