@@ -30,9 +30,9 @@ __all__ = ["EPISODE_KEYS", "SUMMARY_KEYS", "TABLE1_KEYS", "actuator_limits", "ro
 
 EPISODE_KEYS = ("seed", "steps", "fell", "mean_speed", "velocity_deviation_pct",
                 "ankle_torque_per_cycle", "hip_torque_per_cycle", "xcom_deviation_per_cycle",
-                "flight_fraction")
+                "flight_fraction", "contact_time")
 SUMMARY_KEYS = ("success_rate", "mean_speed", "velocity_deviation_pct", "ankle_torque_per_cycle",
-                "hip_torque_per_cycle", "xcom_deviation_per_cycle", "flight_fraction")
+                "hip_torque_per_cycle", "xcom_deviation_per_cycle", "flight_fraction", "contact_time")
 
 
 @functools.lru_cache(maxsize=1)
@@ -150,7 +150,8 @@ def summarise(td: TensorDictBase, seed: int = 0, steps: int = 30, v_ref: float =
     (first 10 s of cyclic walking) and the per-cycle ``ankle_torque_per_cycle``,
     ``hip_torque_per_cycle`` (N m, torques clipped to ``limits``, default the actuator limits)
     and ``xcom_deviation_per_cycle`` (m) of Table I, and ``flight_fraction`` (share of cyclic
-    walking with no foot on the ground, :func:`fitness.flight_fraction`). Summary:
+    walking with no foot on the ground, :func:`fitness.flight_fraction`) and ``contact_time``
+    (mean ground contact of a foot in cyclic walking, s, :func:`fitness.contact_time`). Summary:
     ``success_rate`` (fraction with ``steps`` walking steps and no fall) and the NaN-skipping
     mean of each metric.
     """
@@ -158,7 +159,7 @@ def summarise(td: TensorDictBase, seed: int = 0, steps: int = 30, v_ref: float =
     s_w, fell = F.walking_steps(td), F.fell(td)
     t1 = F.table1(td, v_ref=v_ref, limits=limits)
     speed = F.mean_speed(td, first_step=5, last_step=steps)
-    flight = F.flight_fraction(td)
+    flight, contact = F.flight_fraction(td), F.contact_time(td)
     success = (s_w >= steps) & ~fell
     episodes = []
     for i in range(td.batch_size[0]):
@@ -167,7 +168,7 @@ def summarise(td: TensorDictBase, seed: int = 0, steps: int = 30, v_ref: float =
             "mean_speed": _value(speed[i]),
             **{k: _value(t1[k][i]) for k in ("velocity_deviation_pct", "ankle_torque_per_cycle",
                                              "hip_torque_per_cycle", "xcom_deviation_per_cycle")},
-            "flight_fraction": _value(flight[i]),
+            "flight_fraction": _value(flight[i]), "contact_time": _value(contact[i]),
         })
     summary = {"success_rate": float(success.float().mean())}
     for k in SUMMARY_KEYS[1:]:
@@ -195,7 +196,7 @@ def format_table(result: dict) -> str:
                  f"velocity deviation {f(s['velocity_deviation_pct'], '.2f')} % | ankle "
                  f"{f(s['ankle_torque_per_cycle'], '.1f')} N m/cycle | hip {f(s['hip_torque_per_cycle'], '.1f')} "
                  f"N m/cycle | dXcom {f(s['xcom_deviation_per_cycle'], '.3f')} m/cycle | flight "
-                 f"{f(s['flight_fraction'], '.2f')}")
+                 f"{f(s['flight_fraction'], '.2f')} | contact {f(s['contact_time'], '.3f')} s")
     return "\n".join(lines)
 
 

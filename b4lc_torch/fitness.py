@@ -49,6 +49,7 @@ __all__ = [
     "ANKLE_COLUMNS", "HIP_COLUMNS", "SAMPLE_PERIOD", "V_REF", "FITNESS_KEYS",
     "episode_mask", "walking_steps", "fell", "control_dt", "sample_stride", "sample_mask",
     "forward_speed", "delta_xcom", "cyclic_walking", "lock_hip_torque", "sagittal_torque",
+    "flight_fraction", "contact_time",
     "fitness_terms", "fitness", "xcom_rewards", "xcom_return",
     "joint_torques", "heel_strikes", "gait_cycles", "cycle_bounds", "per_cycle_sum",
     "ankle_torque_per_cycle", "hip_torque_per_cycle", "xcom_deviation_per_cycle",
@@ -161,6 +162,22 @@ def flight_fraction(td: TensorDictBase, force: float = 1.0) -> torch.Tensor:
     load = load.view(*load.shape[:-1], 2, 2).sum(-1)
     airborne = (load < force).all(-1)
     return _masked_mean(airborne.to(torch.float32), episode_mask(td) & cyclic_walking(td))
+
+
+def contact_time(td: TensorDictBase, force: float = 1.0) -> torch.Tensor:
+    """``[B]`` ground contact time per step (s) in cyclic walking: the rows in which a foot
+    touches the ground (heel + toe normal force >= ``force`` N), summed over both feet, divided
+    by the heel strikes (:func:`heel_strikes`; the walking phases debounce a bouncing foot). The
+    measured stance that ``xcom.step_duration`` (the ΔXcom reference) should match. NaN without a
+    heel strike in cyclic walking.
+    """
+    load = td.get(("next", "foot_force"))
+    down = load.view(*load.shape[:-1], 2, 2).sum(-1) >= force                  # [B, T, 2]
+    valid = (episode_mask(td) & cyclic_walking(td))[..., None]
+    rows = (down & valid).flatten(1).sum(1)
+    strikes = (heel_strikes(td) & valid).flatten(1).sum(1)
+    seconds = rows * control_dt(td) / strikes.clamp_min(1)
+    return torch.where(strikes > 0, seconds, torch.full_like(seconds, float("nan")))
 
 
 def _masked_sum(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:

@@ -8,9 +8,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "scripts" / "evaluate.py"
 EPISODE_KEYS = {"seed", "steps", "fell", "mean_speed", "velocity_deviation_pct",
-                "ankle_torque_per_cycle", "hip_torque_per_cycle", "xcom_deviation_per_cycle", "flight_fraction"}
+                "ankle_torque_per_cycle", "hip_torque_per_cycle", "xcom_deviation_per_cycle", "flight_fraction",
+                "contact_time"}
 SUMMARY_KEYS = {"success_rate", "mean_speed", "velocity_deviation_pct", "ankle_torque_per_cycle",
-                "hip_torque_per_cycle", "xcom_deviation_per_cycle", "flight_fraction"}
+                "hip_torque_per_cycle", "xcom_deviation_per_cycle", "flight_fraction",
+                "contact_time"}
 
 
 def run(tmp_path, *overrides):

@@ -154,6 +154,22 @@ def test_flight_fraction_counts_cyclic_rows_with_no_foot_down():
     assert torch.isnan(F.flight_fraction(td)).all()
 
 
+def test_contact_time_is_foot_contact_per_heel_strike_in_cyclic_walking():
+    td = make_td(B=2, T=40, dt=0.002)
+    set_heel_strikes(td, 0, 0, [5])
+    set_heel_strikes(td, 0, 1, [20])
+    force = torch.zeros(2, 40, 4)
+    force[0, 2:15, 0] = 300.0                  # left heel: 10 of its rows in cyclic walking
+    force[0, 20:26, 3] = 300.0                 # right toe: 6 rows ...
+    force[0, 22, 3] = 0.5                      # ... one below the threshold: a bounce, not a step
+    force[1, :, :2] = 300.0                    # robot 1: a foot down throughout, no heel strike
+    td["next", "foot_force"] = force
+    td["next", "b4lc", "mode"][:, :5] = INITIATION  # not cyclic walking: not counted
+    out = F.contact_time(td)
+    assert out[0].item() == pytest.approx((10 + 5) * 0.002 / 2)
+    assert torch.isnan(out[1])
+
+
 def test_fitness_eq5_weights_and_signs():
     td = make_td(B=3, T=40, dt=0.025)
     td["next", "step_count"][:] = torch.tensor([5.0, 5.0, 10.0])[:, None, None]
