@@ -96,7 +96,7 @@ cfv:
   update_period: 0.025       # s; a new CFV action every 25 ms, held in between (paper IV-C)
 
 xcom:
-  step_duration: 0.55        # s, nominal step of the ΔXcom reference
+  step_duration: 0.17        # s, the ΔXcom reference's stance: evaluate.py's measured "contact" per step (0.171 s)
 
 holds:                       # passive joints: abdomen z/y/x, then per arm shoulder_y/x, elbow
   posture: [0.0, 0.0, 0.0, 0.0, 0.1, -0.3, 0.0, -0.1, -0.3]

@@ -1,12 +1,12 @@
 # B4LC with the PSO-optimized motor patterns: python scripts/train.py trainer=pso seed=0
 # trainer.k5=0.004 trainer.episodes_per_particle=1 trainer.final_validation=10 (200 x 20, switch at
-# 160; 25.1 min of iterations + 36 s of final validation on 2 workers, session 5); the final
-# validation picked personal best 18 (mean fitness 14.45 over 10 fresh episodes; the global best:
-# 2.75). Every other value is hand_tuned's, except the cfv section: PI gains searched for this gait
-# on 4 cm rough ground, the PI baseline of the EM-RL comparison: scripts/tune_reflexes.py --preset
-# configs/controller/optimized.yaml --cfv pi --gains cfv.kp cfv.ki cfv.max_torque --task rough
-# --max-height 0.04 --particles 12 --seeds 2 --seconds 15 --iterations 10, from the previous
-# optimized preset's kp 20.6, ki 5.83, max 29. Units: s, rad, N, N m, m/s.
+# 160; 24.8 min of iterations + ~40 s of final validation on 2 workers, session 6, with the ΔXcom
+# reference step_duration 0.21 s); the final validation picked personal best 7 (mean fitness 16.53
+# over 10 fresh episodes; the global best: 11.18). Every other value is hand_tuned's, except the cfv
+# section: PI gains searched for this gait on 4 cm rough ground, the PI baseline of the EM-RL
+# comparison: scripts/tune_reflexes.py --preset configs/controller/optimized.yaml --cfv pi --gains
+# cfv.kp cfv.ki cfv.max_torque --task rough --max-height 0.04 --particles 12 --seeds 2 --seconds 15
+# --iterations 10 (4 min 21 s), from the previous optimized preset's kp 15.9, ki 5.12, max 29.4.
 # Sign conventions are those of suites/biped.xml (hip_y > 0 extension, ankle_y > 0 plantar-flexion).
 control_timestep: 0.002      # s; must equal the env's control_timestep
 v_ref: 1.2                   # m/s, reference walking speed (paper Section VI-A)
@@ -28,7 +28,7 @@ phases:
 motor_patterns:
   # [T_a1, T_a2, A_a, T_h1, T_h2, A_h]: Leg Propel (ankle) and Active Hip Swing (hip).
   # T1, T2 are fractions of the constant T3; A is a fraction of max_torque (bounds: Eq. (4)).
-  params: [0.20549015818899724, 0.8392575564224535, 0.09843101102563737, 0.1678626881508038, 0.43517454430011315, 0.2514657823591342]
+  params: [0.36756389921151517, 0.7762823783326902, 0.13596794122740097, 0.19930082414150693, 0.4015708285742564, 0.2559486226803695]
   lp_duration: 0.25          # T3 of Leg Propel, s
   ahs_duration: 0.35         # T3 of Active Hip Swing, s
   lp_max_torque: 200.0       # N m (the ankle_y limit)
@@ -95,13 +95,13 @@ ankle:
 
 cfv:
   kind: "off"                # pi | off | path to a learned CFV checkpoint
-  kp: 15.9
-  ki: 5.12
-  max_torque: 29.4
+  kp: 13.2
+  ki: 4.93
+  max_torque: 21.8
   update_period: 0.025       # s; a new CFV action every 25 ms, held in between (paper IV-C)
 
 xcom:
-  step_duration: 0.55        # s, nominal step of the ΔXcom reference
+  step_duration: 0.21        # s, the ΔXcom reference's stance: evaluate.py's measured "contact" per step (0.213 s)
 
 holds:                       # passive joints: abdomen z/y/x, then per arm shoulder_y/x, elbow
   posture: [0.0, 0.0, 0.0, 0.0, 0.1, -0.3, 0.0, -0.1, -0.3]
