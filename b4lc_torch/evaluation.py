@@ -151,7 +151,7 @@ def summarise(td: TensorDictBase, seed: int = 0, steps: int = 30, v_ref: float =
     ``hip_torque_per_cycle`` (N m, torques clipped to ``limits``, default the actuator limits)
     and ``xcom_deviation_per_cycle`` (m) of Table I, and ``flight_fraction`` (share of cyclic
     walking with no foot on the ground, :func:`fitness.flight_fraction`) and ``contact_time``
-    (mean ground contact of a foot in cyclic walking, s, :func:`fitness.contact_time`). Summary:
+    (ground contact per step in cyclic walking, s, :func:`fitness.contact_time`). Summary:
     ``success_rate`` (fraction with ``steps`` walking steps and no fall) and the NaN-skipping
     mean of each metric.
     """
