@@ -152,15 +152,19 @@ def sagittal_torque(td: TensorDictBase) -> torch.Tensor:
     return td.get("action")[..., list(HIP_COLUMNS + ANKLE_COLUMNS)].abs().sum(-1)
 
 
+def _foot_load(td: TensorDictBase) -> torch.Tensor:
+    """``[B, T, 2]`` heel + toe normal force of each foot after the step (N)."""
+    load = td.get(("next", "foot_force"))
+    return load.view(*load.shape[:-1], 2, 2).sum(-1)
+
+
 def flight_fraction(td: TensorDictBase, force: float = 1.0) -> torch.Tensor:
     """``[B]`` fraction of the episode's cyclic-walking rows in which neither foot touches the
     ground (heel + toe normal force of both feet below ``force`` N, ``("next", "foot_force")``).
 
     0 for walking (a foot is always down); a run has flight phases. NaN without cyclic walking.
     """
-    load = td.get(("next", "foot_force"))
-    load = load.view(*load.shape[:-1], 2, 2).sum(-1)
-    airborne = (load < force).all(-1)
+    airborne = (_foot_load(td) < force).all(-1)
     return _masked_mean(airborne.to(torch.float32), episode_mask(td) & cyclic_walking(td))
 
 
@@ -171,8 +175,7 @@ def contact_time(td: TensorDictBase, force: float = 1.0) -> torch.Tensor:
     measured stance that ``xcom.step_duration`` (the ΔXcom reference) should match. NaN without a
     heel strike in cyclic walking.
     """
-    load = td.get(("next", "foot_force"))
-    down = load.view(*load.shape[:-1], 2, 2).sum(-1) >= force                  # [B, T, 2]
+    down = _foot_load(td) >= force
     valid = (episode_mask(td) & cyclic_walking(td))[..., None]
     rows = (down & valid).flatten(1).sum(1)
     strikes = (heel_strikes(td) & valid).flatten(1).sum(1)
