@@ -7,6 +7,7 @@
 # comparison: scripts/tune_reflexes.py --preset configs/controller/optimized.yaml --cfv pi --gains
 # cfv.kp cfv.ki cfv.max_torque --task rough --max-height 0.04 --particles 12 --seeds 2 --seconds 15
 # --iterations 10 (4 min 21 s), from the previous optimized preset's kp 15.9, ki 5.12, max 29.4.
+# Units: s, rad, N, N m, m/s.
 # Sign conventions are those of suites/biped.xml (hip_y > 0 extension, ankle_y > 0 plantar-flexion).
 control_timestep: 0.002      # s; must equal the env's control_timestep
 v_ref: 1.2                   # m/s, reference walking speed (paper Section VI-A)
@@ -101,7 +102,7 @@ cfv:
   update_period: 0.025       # s; a new CFV action every 25 ms, held in between (paper IV-C)
 
 xcom:
-  step_duration: 0.21        # s, the ΔXcom reference's stance: evaluate.py's measured "contact" per step (0.213 s)
+  step_duration: 0.21        # s, hand_tuned's (the PSO's f2 used it); this gait's own measured "contact" is 0.202 s
 
 holds:                       # passive joints: abdomen z/y/x, then per arm shoulder_y/x, elbow
   posture: [0.0, 0.0, 0.0, 0.0, 0.1, -0.3, 0.0, -0.1, -0.3]
