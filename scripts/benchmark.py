@@ -7,7 +7,9 @@ from the same initial states (robot i is ``suites.load("biped", task, task_kwarg
 after its reset), with zero torques. Zero-torque robots fall within ~0.7 s; nothing is reset, the
 fallen robots keep being simulated (a reset would time resets, not steps).
 
-    (a) mujoco.rollout.Rollout(nthread=...)  batch of 32, 1 thread and all cores: the ceiling
+    (a) mujoco.rollout.Rollout(nthread=...)  batch of 32, 1 thread and all cores: the ceiling;
+                                             and on all cores called once per control step, as a
+                                             closed loop must: the ceiling of any env at that step
     (b) make_env(task, num_envs=N)           env.step + step_mdp, as a training loop does; with
                                              --control-timestep also at that coarser control step
     (c) DMControlWrapper(suites.load(...))   one robot, stepped serially
@@ -85,7 +87,11 @@ def row(name, n, threads, env_steps, physics_steps, timing, **extra) -> dict:
 
 # -- (a) raw mujoco.rollout ---------------------------------------------------------------------
 
-def bench_rollout(task: str, steps: int, nthread: int, seed: int, repeats: int) -> dict:
+def bench_rollout(task: str, steps: int, nthread: int, seed: int, repeats: int,
+                  per_call: int | None = None) -> dict:
+    """One long rollout of every robot, or (``per_call``) one call per control step of
+    ``per_call`` physics steps, each starting from the last call's states: what any closed-loop
+    env must at least do, with the env's call arguments and no Python around the calls."""
     envs = [suites.load("biped", task, task_kwargs={"random": seed + i}) for i in range(ROLLOUT_BATCH)]
     for env in envs:
         env.reset()  # standing pose (and, for rough, this robot's terrain in its model)
@@ -95,21 +101,29 @@ def bench_rollout(task: str, steps: int, nthread: int, seed: int, repeats: int) 
     initial = np.empty((ROLLOUT_BATCH, nstate))
     for i, env in enumerate(envs):
         mujoco.mj_getState(models[i], env.physics.data.ptr, initial[i], spec)
-    nstep = steps // ROLLOUT_BATCH
-    control = np.zeros((ROLLOUT_BATCH, 1, models[0].nu))  # broadcast over the nstep steps
+    total = steps // ROLLOUT_BATCH
+    nstep = per_call or total
+    calls = total // nstep
+    control = np.zeros((ROLLOUT_BATCH, nstep, models[0].nu))  # skip_checks: no broadcasting
     # Preallocated outputs, so that the timing holds no page faults of fresh arrays.
     state = np.empty((ROLLOUT_BATCH, nstep, nstate))
     sensordata = np.empty((ROLLOUT_BATCH, nstep, models[0].nsensordata))
+    start = initial.copy()
     datas = [mujoco.MjData(models[0]) for _ in range(nthread)]
-    with mj_rollout.Rollout(nthread=nthread) as pool:  # persistent thread pool
+    with mj_rollout.Rollout(nthread=nthread if nthread > 1 else 0) as pool:  # persistent pool
         def run():
-            pool.rollout(models, datas, initial, control, nstep=nstep, state=state,
-                         sensordata=sensordata)
+            start[:] = initial
+            for _ in range(calls):
+                pool.rollout(models, datas, start, control, skip_checks=True, nstep=nstep,
+                             initial_warmstart=None, state=state, sensordata=sensordata,
+                             chunk_size=-(-ROLLOUT_BATCH // nthread))
+                start[:] = state[:, -1]
         run()  # warm up the pool
         timing = best_time(run, repeats)
     fallen = int((state[:, -1, 1 + 2] < 0.6).sum())  # state = [time, qpos, ...]: pelvis z
-    return row("(a) mujoco.rollout", ROLLOUT_BATCH, nthread, nstep, ROLLOUT_BATCH * nstep,
-               timing, fallen=fallen)
+    name = "(a) mujoco.rollout" if per_call is None else f"(a) mujoco.rollout, {nstep} steps a call"
+    return row(name, ROLLOUT_BATCH, nthread, calls, ROLLOUT_BATCH * calls * nstep, timing,
+               fallen=fallen)
 
 
 # -- (b) the project's batched env --------------------------------------------------------------
@@ -231,6 +245,9 @@ def main():
     rows = [bench_rollout(args.task, args.steps, 1, args.seed, args.repeats)]
     if args.threads > 1:
         rows.append(bench_rollout(args.task, args.steps, args.threads, args.seed, args.repeats))
+    n_substeps = suites.load("biped", args.task)._n_sub_steps  # the default control step
+    rows.append(bench_rollout(args.task, args.steps, args.threads, args.seed, args.repeats,
+                              per_call=n_substeps))
     rows += [bench_env(args.task, n, args.steps, args.seed, args.repeats) for n in args.sizes]
     rows += [bench_env(args.task, max(args.sizes), args.steps, args.seed, args.repeats, dt)
              for dt in args.control_timestep]
@@ -247,7 +264,9 @@ def main():
     n = max(args.sizes)
     ratios = {f"b(N={n}) / a(all cores)": b_big / a_all, f"b(N={n}) / c": b_big / c}
     ratios.update({f"{r['config']} / a(all cores)": r["physics_steps_per_s"] / a_all
-                   for r in rows if r["config"].startswith(("(d)", "(b) make_env,"))})
+                   for r in rows if r["config"].startswith(("(d)", "(b) make_env,", "(a) mujoco.rollout,"))})
+    per_step = next(r["physics_steps_per_s"] for r in rows if r["config"].startswith("(a) mujoco.rollout,"))
+    ratios[f"b(N={n}) / a({n_substeps} steps a call)"] = b_big / per_step
     print(markdown(rows, a_all))
     for k, v in ratios.items():
         print(f"{k}: {v:.2f}")

@@ -1,0 +1,25 @@
+"""``scripts/benchmark.py`` end to end on a few steps: every row simulates the same physics work
+and the ratios of the issue are reported, including the per-control-step ceiling of row (a)."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_benchmark_rows_and_ratios(tmp_path):
+    out = tmp_path / "bench.json"
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "benchmark.py"), "--steps", "640",
+                           "--repeats", "1", "--sizes", "2", "32", "--no-policy", "--output", str(out)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(out.read_text())
+    configs = [r["config"] for r in result["rows"]]
+    assert configs[0] == "(a) mujoco.rollout"
+    assert "(a) mujoco.rollout, 2 steps a call" in configs
+    assert {"(b) make_env", "(c) DMControlWrapper"} <= set(configs)
+    for r in result["rows"]:
+        assert r["physics_steps"] == 640, r  # same physics work in every row
+        assert r["physics_steps_per_s"] > 0
+    assert {"b(N=32) / a(all cores)", "b(N=32) / c", "b(N=32) / a(2 steps a call)"} <= set(result["ratios"])
