@@ -379,13 +379,16 @@ def test_pso_trainer_reevaluates_the_global_best(tmp_path):
     assert trainer.searcher.best_evaluations == int(rows[-1]["best_evaluations"])
 
 
+@pytest.mark.parametrize("relative_to", ["mean_policy", "explorations"])
 @pytest.mark.parametrize("terrains", [1, 2])
-def test_emrl_common_terrain_relative_returns(tmp_path, terrains):
-    """common_terrain: K explorations + the mean policy on the same M terrains, each return
-    relative to the mean policy's on its terrain, averaged over the M terrains."""
+def test_emrl_common_terrain_relative_returns(tmp_path, terrains, relative_to):
+    """common_terrain: K explorations (+ the mean policy) on the same M terrains, each return
+    relative to the mean policy's, or to the mean of the K explorations', on its terrain,
+    averaged over the M terrains."""
     overrides = [o for o in EMRL_TINY if not o.startswith("trainer.episodes")]
     trainer = make_trainer(make_cfg(tmp_path / "t", *overrides, "trainer.episodes=2",
-                                    "trainer.common_terrain=true", f"trainer.terrains={terrains}"))
+                                    "trainer.common_terrain=true", f"trainer.terrains={terrains}",
+                                    f"trainer.relative_to={relative_to}"))
     calls = []
     run = trainer.problem.run
 
@@ -398,12 +401,16 @@ def test_emrl_common_terrain_relative_returns(tmp_path, terrains):
     theta_k = trainer.loss.explore(2)
     res = trainer.run_explorations(theta_k, 0)
     theta, seed, terrain, out = calls[0]
-    m = terrains
-    assert theta.shape[0] == 3 * m  # K=2 + the mean policy, each on M terrains
-    assert torch.equal(theta[::m][:2], theta_k) and torch.equal(theta[-1], trainer.net.theta.detach())
-    assert torch.equal(terrain, (seed + torch.arange(m)).repeat(3))
-    ret = out["return"].view(3, m)
-    torch.testing.assert_close(res["return"], (ret[:2] / ret[2]).mean(1))
+    m, runs = terrains, 3 if relative_to == "mean_policy" else 2
+    assert theta.shape[0] == runs * m  # K=2 (+ the mean policy), each on M terrains
+    assert torch.equal(theta[::m][:2], theta_k)
+    assert torch.equal(terrain, (seed + torch.arange(m)).repeat(runs))
+    ret = out["return"].view(runs, m)
+    if relative_to == "mean_policy":
+        assert torch.equal(theta[-1], trainer.net.theta.detach())
+        torch.testing.assert_close(res["return"], (ret[:2] / ret[2]).mean(1))
+    else:
+        torch.testing.assert_close(res["return"], (ret / ret.mean(0)).mean(1))
     assert res.batch_size == (2,)
     trainer.problem.run = run
     trainer.step()
@@ -411,6 +418,8 @@ def test_emrl_common_terrain_relative_returns(tmp_path, terrains):
     assert torch.isfinite(trainer.loss.memory["episode_return"]).all()
     with pytest.raises(Exception, match="common_terrain"):
         make_trainer(make_cfg(tmp_path / "bad", *overrides, "trainer.common_terrain=3"))
+    with pytest.raises(Exception, match="relative_to"):
+        make_trainer(make_cfg(tmp_path / "bad2", *overrides, "trainer.relative_to=median"))
 
 
 def test_pso_final_validation_picks_the_best_mean(tmp_path):

@@ -68,9 +68,11 @@ EMRL_KEYS = ("name", "episodes", "K", "num_best", "explore_scale", "decay", "min
              "max_episodes", "reward_gain", "rbf", "output_scale", "max_torque", "init_std",
              "max_height", "steps", "time_limit", "base_controller", "eval_every", "eval_episodes",
              "plot_group", "num_threads", "converge_tol", "converge_patience", "common_terrain",
-             "workers", "terrains")
+             "relative_to", "workers", "terrains")
 EMRL_MUTABLE = ("episodes", "eval_every", "eval_episodes", "plot_group", "num_threads",
                 "converge_tol", "converge_patience", "workers")
+#: ``trainer.relative_to``: the reference of a common-terrain return.
+RELATIVE_TO = ("mean_policy", "explorations")
 RBF_KEYS = ("centers_per_dim", "low", "high", "width_factor")
 EPISODE_COLUMNS = ("update", "episode", "k", "return", "walking_steps", "fell", "episode_steps",
                    "episode_seconds", "explore_scale", "theta_norm", "update_delta_inf",
@@ -122,6 +124,7 @@ class EMRLSettings:
     converge_tol: float | None = None
     converge_patience: int = 20
     common_terrain: bool = False
+    relative_to: str = "mean_policy"
     workers: int = 1
     terrains: int = 1
 
@@ -133,9 +136,12 @@ class EMRLSettings:
     def from_config(cls, t: Mapping[str, Any]) -> EMRLSettings:
         check_keys(t, EMRL_KEYS)
         optional = ("max_episodes", "plot_group", "num_threads", "max_torque", "converge_tol",
-                    "converge_patience", "common_terrain", "workers", "terrains")
+                    "converge_patience", "common_terrain", "relative_to", "workers", "terrains")
         if not isinstance(t.get("common_terrain", False), bool):
             raise ConfigError(f"trainer.common_terrain: must be true or false, got {t['common_terrain']!r}")
+        relative_to = t.get("relative_to") or "mean_policy"
+        if relative_to not in RELATIVE_TO:
+            raise ConfigError(f"trainer.relative_to: must be one of {list(RELATIVE_TO)}, got {relative_to!r}")
         missing = [k for k in EMRL_KEYS if k not in t and k not in optional]
         if missing:
             raise ConfigError(f"trainer.{missing[0]}: missing setting")
@@ -168,7 +174,8 @@ class EMRLSettings:
             eval_episodes=check_int(t, "eval_episodes", ge=1),
             converge_tol=check_float(t, "converge_tol", gt=0.0, none_ok=True) if "converge_tol" in t else None,
             converge_patience=check_int(t, "converge_patience", ge=1) if "converge_patience" in t else 20,
-            common_terrain=bool(t.get("common_terrain", False)), workers=workers, terrains=terrains,
+            common_terrain=bool(t.get("common_terrain", False)), relative_to=relative_to,
+            workers=workers, terrains=terrains,
             **opt_int)
 
 
@@ -344,16 +351,20 @@ class EMRLTrainer:
         s = self.settings
         m, k = s.terrains, theta_k.shape[0]
         if s.common_terrain:
-            # The K explorations and the mean policy on the same M terrains; each return is
-            # taken relative to the mean policy's on that terrain, so that the best-sigma memory
-            # ranks policies, not how kind each episode's terrain was.
-            seed = episode_seed(self.seed, u, (k + 1) * m, TRAIN_STREAM)
-            theta = torch.cat([theta_k, self.net.theta.detach()[None].to(theta_k.dtype)])
+            # The K explorations (and, relative_to=mean_policy, the mean policy) on the same M
+            # terrains; each return is taken relative to the mean policy's on that terrain, or to
+            # the mean over the K explorations, so that the best-sigma memory ranks policies, not
+            # how kind each episode's terrain was. The mean over K is the steadier reference: a
+            # single run of the mean policy that falls early inflates every ratio of its update.
+            runs = k + 1 if s.relative_to == "mean_policy" else k
+            seed = episode_seed(self.seed, u, runs * m, TRAIN_STREAM)
+            theta = theta_k if runs == k else torch.cat([theta_k, self.net.theta.detach()[None].to(theta_k.dtype)])
             res = self.problem.run(theta.repeat_interleave(m, 0), seed,
-                                   terrain_seed=(seed + torch.arange(m)).repeat(k + 1))
-            res = res.reshape(k + 1, m)
-            ret, res = res["return"], res[:-1]
-            res.set("return", ret[:-1] / ret[-1])
+                                   terrain_seed=(seed + torch.arange(m)).repeat(runs))
+            res = res.reshape(runs, m)
+            ret, res = res["return"], res[:k]
+            reference = ret[-1] if runs > k else ret.mean(0)
+            res.set("return", ret[:k] / reference)
         else:
             res = self.problem.run(theta_k.repeat_interleave(m, 0),
                                    episode_seed(self.seed, u, k * m, TRAIN_STREAM)).reshape(k, m)

@@ -27,7 +27,9 @@ num_threads: null          # env stepping threads (null: all cores, shared out a
 workers: 2                 # processes the robots are split over (1: this process); 2 on 2 cores:
                            #   one's control step overlaps the other's physics, ~20 % faster
 terrains: 1                # episodes (terrains) per exploration theta_k, returns averaged (1: the paper)
-common_terrain: false      # true: the K episodes of an update share one terrain with a run of the mean
-                           #   policy, returns taken relative to it (the paper: false, raw returns)
+common_terrain: false      # true: the K episodes of an update share their terrains, returns taken
+                           #   relative to a reference on them (the paper: false, raw returns)
+relative_to: mean_policy   # that reference: mean_policy (one more run of theta_e per terrain) |
+                           #   explorations (the mean return of the K explorations on that terrain)
 converge_tol: null         # stop once theta moved less than this (max-norm) in each of the last
 converge_patience: 20      #   converge_patience updates (Algorithm 1's theta_{e+1} = theta_e); null: never
