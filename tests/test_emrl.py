@@ -70,6 +70,24 @@ def test_update_matches_eq12_by_hand_with_best_sigma_over_all_episodes():
     torch.testing.assert_close(d2["delta_inf"], (theta2 - theta1).abs().max())
 
 
+def test_memory_window_uses_only_the_last_updates_episodes():
+    """memory_updates=1: the best sigma among the latest update's episodes only, so the
+    old lucky A (R=5) no longer counts in update 2; forward() (the optimiser path) agrees."""
+    net, loss = _hand_made_loss(num_best=3, memory_updates=1)
+    loss.add_episodes(*BATCH1)
+    loss.update()
+    theta1 = net.theta.detach().clone()
+    loss.add_episodes(*BATCH2)
+    target = theta1 + ((BATCH2[0] - theta1) * BATCH2[1][:, None]).sum(0) / BATCH2[1].sum()
+    out = loss()
+    torch.testing.assert_close(0.5 * (theta1 - target).pow(2).sum(), out["loss_emrl"])
+    d2 = loss.update()
+    torch.testing.assert_close(net.theta.detach(), target)
+    assert d2["selected_episode_id"].tolist() == [3, 4] and d2["num_episodes"] == 5
+    with pytest.raises(ValueError, match="memory_updates"):
+        EMRLLoss(_net2(), memory_updates=0)
+
+
 def test_fewer_episodes_than_sigma_and_empty_memory():
     net, loss = _hand_made_loss(num_best=10)
     with pytest.raises(RuntimeError):

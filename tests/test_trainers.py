@@ -268,6 +268,7 @@ def no_simulation(monkeypatch):
     (["trainer=emrl", "trainer.rbf.low=[0.5,0,0]", "trainer.rbf.high=[0.3,2,1]"], r"trainer\.rbf\.low"),
     (["trainer=emrl", "trainer.rbf.centers_per_dim=[5,5]"], r"trainer\.rbf\.centers_per_dim"),
     (["trainer=emrl", "trainer.reward_gain=0"], r"trainer\.reward_gain"),
+    (["trainer=emrl", "trainer.memory_updates=0"], r"trainer\.memory_updates"),
 ])
 def test_bad_config_fails_before_simulating(tmp_path, no_simulation, overrides, key):
     with pytest.raises(ConfigError, match=key):
@@ -377,6 +378,12 @@ def test_pso_trainer_reevaluates_the_global_best(tmp_path):
     holder = trainer.searcher.best_particle()
     assert int(trainer.searcher.swarm["best_count"][holder]) == int(rows[-1]["best_evaluations"])
     assert trainer.searcher.best_evaluations == int(rows[-1]["best_evaluations"])
+
+
+def test_emrl_memory_window_reaches_the_loss(tmp_path):
+    trainer = make_trainer(make_cfg(tmp_path / "w", *EMRL_TINY, "trainer.memory_updates=2"))
+    assert trainer.loss.memory_updates == 2
+    assert make_trainer(make_cfg(tmp_path / "all", *EMRL_TINY)).loss.memory_updates is None
 
 
 @pytest.mark.parametrize("relative_to", ["mean_policy", "explorations"])

@@ -142,6 +142,10 @@ class EMRLLoss(LossModule):
             (``1.0`` = constant), in ``(0, 1]``.
         min_scale: floor of the exploration scale (``> 0``).
         max_episodes: optional memory cap (``>= num_best``), ``None`` = keep all.
+        memory_updates: the sampler's window: the best ``sigma`` are taken among the episodes
+            stored in the last ``memory_updates`` updates only (``None``: among all past
+            episodes, Eq. (13)). Beyond the paper: with noisy returns the all-time best are
+            the luckiest episodes, and once they fill the ``sigma`` slots ``theta`` stops moving.
         seed: seed of the exploration generator.
         param_name: name of ``theta`` in ``policy.named_parameters()``; may be
             omitted when the policy has exactly one parameter.
@@ -178,6 +182,7 @@ class EMRLLoss(LossModule):
         explore_decay: float = 1.0,
         min_scale: float = 1e-3,
         max_episodes: int | None = None,
+        memory_updates: int | None = None,
         seed: int = 0,
         param_name: str | None = None,
     ) -> None:
@@ -192,6 +197,8 @@ class EMRLLoss(LossModule):
             raise ValueError(f"explore_decay must be in (0, 1], got {explore_decay}.")
         if max_episodes is not None and int(max_episodes) < int(num_best):
             raise ValueError(f"max_episodes ({max_episodes}) must be >= num_best ({num_best}).")
+        if memory_updates is not None and int(memory_updates) < 1:
+            raise ValueError(f"memory_updates must be >= 1 or None, got {memory_updates}.")
         self.policy = policy
         if param_name is None:
             names = [n for n, _ in policy.named_parameters()]
@@ -207,6 +214,7 @@ class EMRLLoss(LossModule):
         self.explore_decay = float(explore_decay)
         self.min_scale = float(min_scale)
         self.max_episodes = None if max_episodes is None else int(max_episodes)
+        self.memory_updates = None if memory_updates is None else int(memory_updates)
         self.seed = int(seed)
 
         self.generator = torch.Generator(device="cpu")
@@ -357,15 +365,25 @@ class EMRLLoss(LossModule):
         self.update_count += 1
         self.explore_scale = max(self.explore_scale * self.explore_decay, self.min_scale)
 
+    def _window(self) -> torch.Tensor:
+        """Memory indices the sampler sees: all episodes, or those of the last
+        ``memory_updates`` updates (stored with ``iteration`` = the update count then)."""
+        idx = torch.arange(self.num_episodes, device=self._mem_return.device)
+        if self.memory_updates is None:
+            return idx
+        return idx[self._mem_iteration > self.update_count - self.memory_updates]
+
     @torch.no_grad()
     def update(self) -> TensorDict:
-        """One EM-RL iteration, Eq. (12)/(13), over *all* stored episodes.
+        """One EM-RL iteration, Eq. (12)/(13), over *all* stored episodes (or the window).
 
         Sets ``theta`` in place, decays the exploration scale (floored at
         ``min_scale``) and returns diagnostics.
         """
         theta_e = self._theta_flat().clone()
-        target, idx = self._em_target(self._mem_theta, self._mem_return, theta_e)
+        window = self._window()
+        target, idx = self._em_target(self._mem_theta[window], self._mem_return[window], theta_e)
+        idx = window[idx]
         self.theta_param.data.copy_(target.view_as(self.theta_param))
         self._theta_before_step = None
         self._finish_update(theta_e)
@@ -397,10 +415,11 @@ class EMRLLoss(LossModule):
         *all* past episodes, as the paper does. The gradient is
         ``theta - theta_target``, so one ``SGD(lr=1.0)`` step reproduces
         Eq. (12). No side effects besides remembering ``theta_e`` for
-        :meth:`post_step`.
+        :meth:`post_step`. ``loss()`` honours ``memory_updates``.
         """
         if tensordict is None:
-            theta_mem, returns = self._mem_theta, self._mem_return
+            window = self._window()
+            theta_mem, returns = self._mem_theta[window], self._mem_return[window]
         else:
             theta_mem, returns = self._read_episodes(tensordict, None)
         theta = self.theta_param
@@ -492,5 +511,6 @@ class EMRLLoss(LossModule):
         return (
             f"num_best={self.num_best}, explore_scale={self.explore_scale:.4g}, "
             f"min_scale={self.min_scale}, explore_decay={self.explore_decay}, "
+            f"memory_updates={self.memory_updates}, "
             f"episodes={self.num_episodes}, updates={self.update_count}"
         )

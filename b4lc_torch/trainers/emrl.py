@@ -65,10 +65,10 @@ __all__ = ["EMRL_KEYS", "EMRLSettings", "ReflexProblem", "EMRLTrainer", "CFVSlot
            "load_cfv_checkpoint", "resolve_base_controller", "run_emrl"]
 
 EMRL_KEYS = ("name", "episodes", "K", "num_best", "explore_scale", "decay", "min_scale",
-             "max_episodes", "reward_gain", "rbf", "output_scale", "max_torque", "init_std",
-             "max_height", "steps", "time_limit", "base_controller", "eval_every", "eval_episodes",
-             "plot_group", "num_threads", "converge_tol", "converge_patience", "common_terrain",
-             "relative_to", "workers", "terrains")
+             "max_episodes", "memory_updates", "reward_gain", "rbf", "output_scale", "max_torque",
+             "init_std", "max_height", "steps", "time_limit", "base_controller", "eval_every",
+             "eval_episodes", "plot_group", "num_threads", "converge_tol", "converge_patience",
+             "common_terrain", "relative_to", "workers", "terrains")
 EMRL_MUTABLE = ("episodes", "eval_every", "eval_episodes", "plot_group", "num_threads",
                 "converge_tol", "converge_patience", "workers")
 #: ``trainer.relative_to``: the reference of a common-terrain return.
@@ -105,6 +105,7 @@ class EMRLSettings:
     decay: float
     min_scale: float
     max_episodes: int | None
+    memory_updates: int | None
     reward_gain: float
     centers_per_dim: tuple[int, ...]
     low: tuple[float, ...]
@@ -135,7 +136,7 @@ class EMRLSettings:
     @classmethod
     def from_config(cls, t: Mapping[str, Any]) -> EMRLSettings:
         check_keys(t, EMRL_KEYS)
-        optional = ("max_episodes", "plot_group", "num_threads", "max_torque", "converge_tol",
+        optional = ("max_episodes", "memory_updates", "plot_group", "num_threads", "max_torque", "converge_tol",
                     "converge_patience", "common_terrain", "relative_to", "workers", "terrains")
         if not isinstance(t.get("common_terrain", False), bool):
             raise ConfigError(f"trainer.common_terrain: must be true or false, got {t['common_terrain']!r}")
@@ -157,7 +158,8 @@ class EMRLSettings:
         base = t.get("base_controller")
         if not isinstance(base, str) or not base:
             raise ConfigError(f"trainer.base_controller: must be a preset name or .yaml path, got {base!r}")
-        opt_int = {k: (None if t.get(k) is None else check_int(t, k, ge=1)) for k in ("plot_group", "num_threads")}
+        opt_int = {k: (None if t.get(k) is None else check_int(t, k, ge=1))
+                   for k in ("plot_group", "num_threads", "memory_updates")}
         workers = 1 if t.get("workers") is None else check_int(t, "workers", ge=1)
         terrains = 1 if t.get("terrains") is None else check_int(t, "terrains", ge=1)
         return cls(
@@ -292,7 +294,7 @@ class EMRLTrainer:
         self.slot = CFVSlot(self.net)
         self.loss = EMRLLoss(self.net, num_best=s.num_best, explore_scale=s.explore_scale,
                              explore_decay=s.decay, min_scale=s.min_scale, max_episodes=s.max_episodes,
-                             seed=self.seed)
+                             memory_updates=s.memory_updates, seed=self.seed)
         self.problem = ReflexProblem(self.base_config, self.slot, steps=s.steps, time_limit=s.time_limit,
                                      max_height=s.max_height, reward_gain=s.reward_gain,
                                      num_threads=s.num_threads, compile=self.run["compile"],

@@ -7,6 +7,8 @@ explore_scale: 5.0         # std of the parameter-space exploration theta_k = th
 decay: 0.995               # exploration scale *= decay after every update
 min_scale: 0.5             # floor of the exploration scale
 max_episodes: null         # cap of the episode memory (null: keep all; lowest returns are evicted)
+memory_updates: null       # sigma's window: best episodes of the last N updates only (null: of all, Eq. (13));
+                           #   with noisy returns the all-time best are lucky ones that freeze theta
 reward_gain: 3.0           # k of Eq. (14): r = exp(-k |dXcom|), 1/m (the paper gives no value)
 rbf:                       # RBF grid over s = [x1 CoM-foot (m), x2 CoM velocity (m/s), x3 stance progress]
   centers_per_dim: [5, 5, 3]
