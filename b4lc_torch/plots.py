@@ -83,9 +83,12 @@ def plot_pso(csv_path: str | Path, out: str | Path) -> Path:
 
 def group_returns(d: dict[str, np.ndarray], group: int | None = None) -> dict[str, np.ndarray]:
     """Per group of episodes: ``episodes`` (episodes done at the group's end), ``mean``,
-    ``min``, ``max`` of the returns. ``group=None``: one group per update (its K episodes);
+    ``min``, ``max`` of the returns (``raw_return``, Eq. (11), where the log has it). ``group=None``: one group per update (its K episodes);
     otherwise groups of ``ceil(group / K)`` consecutive updates."""
     upd, ret = d["update"], d["return"]
+    raw = d.get("raw_return")
+    if raw is not None and raw.size and np.isfinite(raw).all():
+        ret = raw  # Eq. (11) itself; "return" may be relative to a common-terrain reference
     if upd.size == 0:
         e = np.empty(0)
         return {"episodes": e, "mean": e, "min": e, "max": e}
@@ -117,8 +120,8 @@ def plot_emrl(csv_path: str | Path, out: str | Path, eval_csv: str | Path | None
     if eval_csv is not None and Path(eval_csv).is_file():
         e = read_csv(eval_csv)
         if e.get("episodes") is not None and e["episodes"].size:
-            # Own axis: with common_terrain the explored returns are relative to the mean
-            # policy's (about 1), while the evaluation return is the raw Eq. (11) sum.
+            # Own axis: the evaluation runs other terrains (and, in runs before raw_return was
+            # logged, the explored returns were relative ones, about 1).
             eval_ax = ax.twinx()
             eval_ax.plot(e["episodes"], e["return"], color="tab:green", linewidth=1.0, marker="x",
                          markersize=4, label="mean policy (evaluation)")

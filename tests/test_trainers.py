@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 import yaml
@@ -149,6 +150,7 @@ def test_emrl_run_writes_outputs(emrl_run):
     rows = read_rows(run_dir / "emrl_episodes.csv")
     assert [(int(r["update"]), int(r["k"])) for r in rows] == [(0, 0), (0, 1), (1, 0), (1, 1)]
     assert all(float(r["return"]) > 0 and float(r["explore_scale"]) > 0 for r in rows)
+    assert all(float(r["raw_return"]) == float(r["return"]) for r in rows)  # no common terrain
     assert len(read_rows(run_dir / "emrl_eval.csv")) == 2
     assert (run_dir / "fig7_emrl.png").read_bytes()[:4] == b"\x89PNG"
     ck = torch.load(run_dir / "checkpoint.pt")
@@ -286,6 +288,17 @@ def test_run_dir_guards(pso_run, tmp_path, no_simulation):
 
 
 # ------------------------------------------------------------------------------ plots / CLI
+def test_fig7_groups_raw_returns_where_logged():
+    from b4lc_torch.plots import group_returns
+    d = {"update": np.array([0.0, 0.0, 1.0, 1.0]), "return": np.array([0.9, 1.1, 0.8, 1.2]),
+         "raw_return": np.array([90.0, 110.0, 160.0, 240.0])}
+    g = group_returns(d)
+    np.testing.assert_allclose(g["mean"], [100.0, 200.0])
+    np.testing.assert_allclose(g["episodes"], [2, 4])
+    d["raw_return"] = np.full(4, np.nan)  # a log from before raw_return was written
+    np.testing.assert_allclose(group_returns(d)["mean"], [1.0, 1.0])
+
+
 def test_plot_script_redraws(pso_run, emrl_run):
     sys.path.insert(0, str(ROOT / "scripts"))
     try:
@@ -418,6 +431,7 @@ def test_emrl_common_terrain_relative_returns(tmp_path, terrains, relative_to):
         torch.testing.assert_close(res["return"], (ret[:2] / ret[2]).mean(1))
     else:
         torch.testing.assert_close(res["return"], (ret / ret.mean(0)).mean(1))
+    torch.testing.assert_close(res["raw_return"], ret[:2].mean(1))  # Eq. (11), for Fig. 7
     assert res.batch_size == (2,)
     trainer.problem.run = run
     trainer.step()

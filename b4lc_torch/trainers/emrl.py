@@ -74,7 +74,7 @@ EMRL_MUTABLE = ("episodes", "eval_every", "eval_episodes", "plot_group", "num_th
 #: ``trainer.relative_to``: the reference of a common-terrain return.
 RELATIVE_TO = ("mean_policy", "explorations")
 RBF_KEYS = ("centers_per_dim", "low", "high", "width_factor")
-EPISODE_COLUMNS = ("update", "episode", "k", "return", "walking_steps", "fell", "episode_steps",
+EPISODE_COLUMNS = ("update", "episode", "k", "return", "raw_return", "walking_steps", "fell", "episode_steps",
                    "episode_seconds", "explore_scale", "theta_norm", "update_delta_inf",
                    "return_selected_mean", "memory_best_return", "seconds")
 EVAL_COLUMNS = ("update", "episodes", "return", "return_min", "return_max", "walking_steps", "fell",
@@ -333,6 +333,7 @@ class EMRLTrainer:
         for k in range(s.K):
             self.logger.log("emrl_episodes", {
                 "update": u, "episode": u * s.K + k, "k": k, "return": float(res["return"][k]),
+                "raw_return": float(res["raw_return"][k]),
                 "walking_steps": float(res["walking_steps"][k]), "fell": float(res["fell"][k]),
                 "episode_steps": float(res["episode_steps"][k]),
                 "episode_seconds": float(res["episode_seconds"][k]), "explore_scale": scale,
@@ -349,7 +350,8 @@ class EMRLTrainer:
     def run_explorations(self, theta_k: torch.Tensor, u: int) -> TensorDict:
         """The episodes of update ``u``: each ``theta_k`` on ``terrains`` M terrains (robot
         ``k*M + j`` runs ``theta_k`` on terrain j), every entry the mean over its M episodes
-        (``fell``: the fraction that fell). M = 1 is the paper's one episode per exploration."""
+        (``fell``: the fraction that fell; ``raw_return``: Eq. (11) before any common-terrain
+        normalisation, which ``return``, the EM-RL input, may hold). M = 1 is the paper's one episode per exploration."""
         s = self.settings
         m, k = s.terrains, theta_k.shape[0]
         if s.common_terrain:
@@ -366,10 +368,12 @@ class EMRLTrainer:
             res = res.reshape(runs, m)
             ret, res = res["return"], res[:k]
             reference = ret[-1] if runs > k else ret.mean(0)
+            res.set("raw_return", ret[:k])
             res.set("return", ret[:k] / reference)
         else:
             res = self.problem.run(theta_k.repeat_interleave(m, 0),
                                    episode_seed(self.seed, u, k * m, TRAIN_STREAM)).reshape(k, m)
+            res.set("raw_return", res["return"].clone())
         return res.apply(lambda x: x.to(torch.float64).mean(1), batch_size=[k])
 
     def evaluate(self, u: int) -> float:
