@@ -31,9 +31,11 @@ TINY = 0.3  # s of simulated time per episode: the robot is still standing
 
 PSO_TINY = ["trainer=pso", "trainer.n_particles=4", f"trainer.time_limit={TINY}",
             "trainer.base_controller=hand_tuned", "trainer.workers=1"]
+# The paper's protocol (raw returns, one terrain per exploration, best sigma of all episodes).
 EMRL_TINY = ["trainer=emrl", "trainer.K=2", "trainer.episodes=4", f"trainer.time_limit={TINY}",
              "trainer.base_controller=hand_tuned", "trainer.eval_every=1", "trainer.num_best=3",
-             "trainer.workers=1"]
+             "trainer.workers=1", "trainer.terrains=1", "trainer.common_terrain=false",
+             "trainer.memory_updates=null", "trainer.eval_episodes=1"]
 
 
 def make_cfg(run_dir: Path, *overrides: str, logger: str = "none"):
@@ -336,8 +338,15 @@ def test_default_configs_match_paper(tmp_path, no_simulation):
     assert (s.n_particles, s.iterations, s.switch_iteration, s.steps, s.v_ref) == (20, 200, 160, 30, 1.2)
     assert (s.w_global, s.w_local) == (0.9, 0.4)
     assert list(s.lower) == list(pso_mod.PAPER_BOUNDS.lower) and list(s.upper) == list(pso_mod.PAPER_BOUNDS.upper)
+    # EM-RL defaults: the shipped run (30 steps end an episode, as the paper); the paper's
+    # protocol is the documented override set of emrl.yaml's header.
     em = make_trainer(make_cfg(tmp_path / "e", "trainer=emrl")).settings
-    assert (em.episodes, em.K, em.steps, em.max_height) == (500, 1, 30, 0.04)
+    assert (em.episodes, em.K, em.steps, em.max_height, em.memory_updates) == (480, 8, 30, 0.06, 4)
+    paper = make_trainer(make_cfg(tmp_path / "e1", "trainer=emrl", "trainer.K=1", "trainer.terrains=1",
+                                  "trainer.common_terrain=false", "trainer.memory_updates=null",
+                                  "trainer.max_height=0.04")).settings
+    assert (paper.K, paper.terrains, paper.common_terrain, paper.memory_updates, paper.max_height) == (
+        1, 1, False, None, 0.04)
     with initialize_config_dir(config_dir=str(CONFIGS), version_base=None):
         assert compose("train", overrides=["trainer=emrl"]).run_dir == "outputs/emrl/seed0"
 
@@ -394,8 +403,8 @@ def test_pso_trainer_reevaluates_the_global_best(tmp_path):
 
 
 def test_emrl_memory_window_reaches_the_loss(tmp_path):
-    trainer = make_trainer(make_cfg(tmp_path / "w", *EMRL_TINY, "trainer.memory_updates=2"))
-    assert trainer.loss.memory_updates == 2
+    default = [o for o in EMRL_TINY if not o.startswith("trainer.memory_updates")]
+    assert make_trainer(make_cfg(tmp_path / "w", *default)).loss.memory_updates == 4  # emrl.yaml
     assert make_trainer(make_cfg(tmp_path / "all", *EMRL_TINY)).loss.memory_updates is None
 
 
@@ -405,7 +414,8 @@ def test_emrl_common_terrain_relative_returns(tmp_path, terrains, relative_to):
     """common_terrain: K explorations (+ the mean policy) on the same M terrains, each return
     relative to the mean policy's, or to the mean of the K explorations', on its terrain,
     averaged over the M terrains."""
-    overrides = [o for o in EMRL_TINY if not o.startswith("trainer.episodes")]
+    overrides = [o for o in EMRL_TINY
+                 if not o.startswith(("trainer.episodes", "trainer.common_terrain", "trainer.terrains"))]
     trainer = make_trainer(make_cfg(tmp_path / "t", *overrides, "trainer.episodes=2",
                                     "trainer.common_terrain=true", f"trainer.terrains={terrains}",
                                     f"trainer.relative_to={relative_to}"))

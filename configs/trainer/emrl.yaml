@@ -1,37 +1,41 @@
 # EM-RL of the learned CFV reflexes a = theta^T Phi(s) on rough ground (paper Sec. IV, V-B).
+# These defaults are the shipped run (checkpoints/cfv_rough.pt, session 7, ~13 min on 2 cores):
+#   python scripts/train.py trainer=emrl seed=0
+# The paper's protocol, for comparison: trainer.K=1 trainer.terrains=1 trainer.common_terrain=false
+#   trainer.memory_updates=null trainer.max_height=0.04 (one episode per update, best sigma of all).
 name: emrl
-episodes: 500              # total episodes (updates = episodes / K)
-K: 1                       # exploratory episodes per update, run side by side (K=1: the paper's protocol)
-num_best: 10               # sigma of Eq. (13): best episodes of all past ones used by the update
-explore_scale: 5.0         # std of the parameter-space exploration theta_k = theta + eps (theta in N m)
-decay: 0.995               # exploration scale *= decay after every update
-min_scale: 0.5             # floor of the exploration scale
+episodes: 480              # total episodes = explorations (updates = episodes / K)
+K: 8                       # exploratory episodes per update, run side by side (K=1: the paper's protocol)
+num_best: 10               # sigma of Eq. (13): best episodes used by the update
+explore_scale: 15.0        # std of the parameter-space exploration theta_k = theta + eps (theta in N m)
+decay: 0.99                # exploration scale *= decay after every update
+min_scale: 2.0             # floor of the exploration scale
 max_episodes: null         # cap of the episode memory (null: keep all; lowest returns are evicted)
-memory_updates: null       # sigma's window: best episodes of the last N updates only (null: of all, Eq. (13));
+memory_updates: 4          # sigma's window: best episodes of the last N updates only (null: of all, Eq. (13));
                            #   with noisy returns the all-time best are lucky ones that freeze theta
 reward_gain: 3.0           # k of Eq. (14): r = exp(-k |dXcom|), 1/m (the paper gives no value)
 rbf:                       # RBF grid over s = [x1 CoM-foot (m), x2 CoM velocity (m/s), x3 stance progress]
-  centers_per_dim: [5, 5, 3]
+  centers_per_dim: [2, 5, 2]  # 20 features: 5 along the speed, whose error CFV corrects
   low: [-0.3, 0.0, 0.0]
   high: [0.3, 2.0, 1.0]
   width_factor: 1.0
 output_scale: 1.0          # N m per unit of theta^T Phi
 max_torque: 60.0           # N m clamp of the CFV torque (null: none)
 init_std: 2.0              # theta_0 ~ N(0, init_std^2) ("initialized randomly", Sec. V-B)
-max_height: 0.04           # m, structures of the rough ground (4 cm)
+max_height: 0.06           # m, training ground (6 cm: more falls, a clearer signal; tested on 4 cm)
 steps: 30                  # walking steps that end an episode (or a fall)
 time_limit: 25.0           # s, safety net
 base_controller: optimized # falls back to hand_tuned (log line) while configs/controller/optimized.yaml is missing
 eval_every: 10             # evaluate the mean policy every N updates (0: never)
-eval_episodes: 1           # robots per evaluation
-plot_group: null           # Fig. 7: episodes per point (null: one point per update; with K=1 try 10)
+eval_episodes: 8           # robots per evaluation
+plot_group: 8              # Fig. 7: episodes per point (null: one point per update; with K=1 try 10)
 num_threads: null          # env stepping threads (null: all cores, shared out among the workers)
 workers: 2                 # processes the robots are split over (1: this process); 2 on 2 cores:
                            #   one's control step overlaps the other's physics, ~20 % faster
-terrains: 1                # episodes (terrains) per exploration theta_k, returns averaged (1: the paper)
-common_terrain: false      # true: the K episodes of an update share their terrains, returns taken
+terrains: 2                # episodes (terrains) per exploration theta_k, returns averaged (1: the paper)
+common_terrain: true       # true: the K episodes of an update share their terrains, returns taken
                            #   relative to a reference on them (the paper: false, raw returns)
-relative_to: mean_policy   # that reference: mean_policy (one more run of theta_e per terrain) |
+relative_to: explorations  # that reference: mean_policy (one more run of theta_e per terrain) |
                            #   explorations (the mean return of the K explorations on that terrain)
 converge_tol: null         # stop once theta moved less than this (max-norm) in each of the last
 converge_patience: 20      #   converge_patience updates (Algorithm 1's theta_{e+1} = theta_e); null: never
