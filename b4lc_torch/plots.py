@@ -83,8 +83,9 @@ def plot_pso(csv_path: str | Path, out: str | Path) -> Path:
 
 def group_returns(d: dict[str, np.ndarray], group: int | None = None) -> dict[str, np.ndarray]:
     """Per group of episodes: ``episodes`` (episodes done at the group's end), ``mean``,
-    ``min``, ``max`` of the returns (``raw_return``, Eq. (11), where the log has it). ``group=None``: one group per update (its K episodes);
-    otherwise groups of ``ceil(group / K)`` consecutive updates."""
+    ``min``, ``max`` of the returns (``raw_return``, Eq. (11), where the log has it).
+    ``group=None``: one group per update (its K episodes); otherwise groups of
+    ``ceil(group / K)`` consecutive updates."""
     upd, ret = d["update"], d["return"]
     raw = d.get("raw_return")
     if raw is not None and raw.size and np.isfinite(raw).all():

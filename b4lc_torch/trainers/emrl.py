@@ -74,8 +74,8 @@ EMRL_MUTABLE = ("episodes", "eval_every", "eval_episodes", "plot_group", "num_th
 #: ``trainer.relative_to``: the reference of a common-terrain return.
 RELATIVE_TO = ("mean_policy", "explorations")
 RBF_KEYS = ("centers_per_dim", "low", "high", "width_factor")
-EPISODE_COLUMNS = ("update", "episode", "k", "return", "raw_return", "walking_steps", "fell", "episode_steps",
-                   "episode_seconds", "explore_scale", "theta_norm", "update_delta_inf",
+EPISODE_COLUMNS = ("update", "episode", "k", "return", "raw_return", "walking_steps", "fell",
+                   "episode_steps", "episode_seconds", "explore_scale", "theta_norm", "update_delta_inf",
                    "return_selected_mean", "memory_best_return", "seconds")
 EVAL_COLUMNS = ("update", "episodes", "return", "return_min", "return_max", "walking_steps", "fell",
                 "theta_norm")
@@ -136,8 +136,9 @@ class EMRLSettings:
     @classmethod
     def from_config(cls, t: Mapping[str, Any]) -> EMRLSettings:
         check_keys(t, EMRL_KEYS)
-        optional = ("max_episodes", "memory_updates", "plot_group", "num_threads", "max_torque", "converge_tol",
-                    "converge_patience", "common_terrain", "relative_to", "workers", "terrains")
+        optional = ("max_episodes", "memory_updates", "plot_group", "num_threads", "max_torque",
+                    "converge_tol", "converge_patience", "common_terrain", "relative_to", "workers",
+                    "terrains")
         if not isinstance(t.get("common_terrain", False), bool):
             raise ConfigError(f"trainer.common_terrain: must be true or false, got {t['common_terrain']!r}")
         relative_to = t.get("relative_to") or "mean_policy"
@@ -351,7 +352,8 @@ class EMRLTrainer:
         """The episodes of update ``u``: each ``theta_k`` on ``terrains`` M terrains (robot
         ``k*M + j`` runs ``theta_k`` on terrain j), every entry the mean over its M episodes
         (``fell``: the fraction that fell; ``raw_return``: Eq. (11) before any common-terrain
-        normalisation, which ``return``, the EM-RL input, may hold). M = 1 is the paper's one episode per exploration."""
+        normalisation, which ``return``, the EM-RL input, may hold). M = 1 is the paper's one
+        episode per exploration."""
         s = self.settings
         m, k = s.terrains, theta_k.shape[0]
         if s.common_terrain:
@@ -360,14 +362,17 @@ class EMRLTrainer:
             # the mean over the K explorations, so that the best-sigma memory ranks policies, not
             # how kind each episode's terrain was. The mean over K is the steadier reference: a
             # single run of the mean policy that falls early inflates every ratio of its update.
-            runs = k + 1 if s.relative_to == "mean_policy" else k
+            with_mean = s.relative_to == "mean_policy"
+            runs = k + 1 if with_mean else k
             seed = episode_seed(self.seed, u, runs * m, TRAIN_STREAM)
-            theta = theta_k if runs == k else torch.cat([theta_k, self.net.theta.detach()[None].to(theta_k.dtype)])
+            theta = theta_k
+            if with_mean:
+                theta = torch.cat([theta_k, self.net.theta.detach()[None].to(theta_k.dtype)])
             res = self.problem.run(theta.repeat_interleave(m, 0), seed,
                                    terrain_seed=(seed + torch.arange(m)).repeat(runs))
             res = res.reshape(runs, m)
             ret, res = res["return"], res[:k]
-            reference = ret[-1] if runs > k else ret.mean(0)
+            reference = ret[-1] if with_mean else ret.mean(0)
             res.set("raw_return", ret[:k])
             res.set("return", ret[:k] / reference)
         else:
