@@ -245,9 +245,11 @@ def main():
     rows = [bench_rollout(args.task, args.steps, 1, args.seed, args.repeats)]
     if args.threads > 1:
         rows.append(bench_rollout(args.task, args.steps, args.threads, args.seed, args.repeats))
-    n_substeps = suites.load("biped", args.task)._n_sub_steps  # the default control step
-    rows.append(bench_rollout(args.task, args.steps, args.threads, args.seed, args.repeats,
-                              per_call=n_substeps))
+    suite_env = suites.load("biped", args.task)  # the default control step, in physics steps
+    n_substeps = round(suite_env.control_timestep() / suite_env.physics.timestep())
+    per_call = bench_rollout(args.task, args.steps, args.threads, args.seed, args.repeats,
+                             per_call=n_substeps)
+    rows.append(per_call)
     rows += [bench_env(args.task, n, args.steps, args.seed, args.repeats) for n in args.sizes]
     rows += [bench_env(args.task, max(args.sizes), args.steps, args.seed, args.repeats, dt)
              for dt in args.control_timestep]
@@ -263,10 +265,9 @@ def main():
     c = next(r["physics_steps_per_s"] for r in rows if r["config"].startswith("(c)"))
     n = max(args.sizes)
     ratios = {f"b(N={n}) / a(all cores)": b_big / a_all, f"b(N={n}) / c": b_big / c}
-    ratios.update({f"{r['config']} / a(all cores)": r["physics_steps_per_s"] / a_all
-                   for r in rows if r["config"].startswith(("(d)", "(b) make_env,", "(a) mujoco.rollout,"))})
-    per_step = next(r["physics_steps_per_s"] for r in rows if r["config"].startswith("(a) mujoco.rollout,"))
-    ratios[f"b(N={n}) / a({n_substeps} steps a call)"] = b_big / per_step
+    ratios.update({f"{r['config']} / a(all cores)": r["physics_steps_per_s"] / a_all for r in rows
+                   if r is per_call or r["config"].startswith(("(d)", "(b) make_env,"))})
+    ratios[f"b(N={n}) / a({n_substeps} steps a call)"] = b_big / per_call["physics_steps_per_s"]
     print(markdown(rows, a_all))
     for k, v in ratios.items():
         print(f"{k}: {v:.2f}")
