@@ -8,6 +8,7 @@ cfv: null               # pi | off | <learned CFV checkpoint .pt>; null: on roug
 checkpoint: null        # learned CFV checkpoint (.pt, e.g. an EM-RL run's checkpoint.pt); same as cfv=<path>
 baseline: hand_tuned    # Table I "before" row: this preset on the same seeds (null: no Table I)
 max_height: 0.04        # m, terrain structures (rough only)
+density: null           # structures per m² of rough ground (null: the task's default, 1.2)
 steps: 30               # success = this many walking steps without falling (the env's step_limit)
 time_limit: 40.0        # s per episode
 compile: true           # torch.compile the controller (about 30 s once, then ~20x faster control steps)

@@ -32,9 +32,10 @@ def evaluate(name: str, cfg: DictConfig, cfv: str | None):
 
     try:
         controller = load_controller(name, cfv=cfv, compile=cfg.compile)
+        rough = {} if cfg.task != "rough" or cfg.density is None else {"density": cfg.density}
         td = E.run_episodes(controller, task=cfg.task, episodes=cfg.episodes, seed=cfg.seed,
                             steps=cfg.steps, time_limit=cfg.time_limit,
-                            max_height=cfg.max_height if cfg.task == "rough" else None)
+                            max_height=cfg.max_height if cfg.task == "rough" else None, **rough)
     except (ValueError, FileNotFoundError, CheckpointError) as e:
         print("error: " + " ".join(str(e).split()), file=sys.stderr)
         sys.exit(2)

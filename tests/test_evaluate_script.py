@@ -69,3 +69,10 @@ def test_missing_checkpoint_is_a_one_line_error(tmp_path):
     assert proc.returncode == 2
     lines = [l for l in proc.stderr.splitlines() if l.strip()]
     assert len(lines) == 1 and lines[0].startswith("error:") and "cfv.pt" in lines[0]
+
+
+def test_bad_density_is_a_one_line_error(tmp_path):
+    proc = run(tmp_path, "task=rough", "density=-1", "episodes=1", "baseline=null", "cfv=off")
+    assert proc.returncode == 2
+    lines = [l for l in proc.stderr.splitlines() if l.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error:") and "'density'" in lines[0]

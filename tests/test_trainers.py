@@ -273,6 +273,7 @@ def no_simulation(monkeypatch):
     (["trainer=emrl", "trainer.rbf.centers_per_dim=[5,5]"], r"trainer\.rbf\.centers_per_dim"),
     (["trainer=emrl", "trainer.reward_gain=0"], r"trainer\.reward_gain"),
     (["trainer=emrl", "trainer.memory_updates=0"], r"trainer\.memory_updates"),
+    (["trainer=emrl", "trainer.density=0"], r"trainer\.density"),
 ])
 def test_bad_config_fails_before_simulating(tmp_path, no_simulation, overrides, key):
     with pytest.raises(ConfigError, match=key):
@@ -400,6 +401,22 @@ def test_pso_trainer_reevaluates_the_global_best(tmp_path):
     holder = trainer.searcher.best_particle()
     assert int(trainer.searcher.swarm["best_count"][holder]) == int(rows[-1]["best_evaluations"])
     assert trainer.searcher.best_evaluations == int(rows[-1]["best_evaluations"])
+
+
+def test_emrl_density_reaches_the_terrain(tmp_path, monkeypatch):
+    """trainer.density: the structures per m² of every training episode's ground."""
+    seen = []
+    real = evaluation.make_env
+
+    def spy(*args, **kwargs):
+        seen.append(kwargs.get("density"))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(evaluation, "make_env", spy)
+    assert make_trainer(make_cfg(tmp_path / "d0", *EMRL_TINY)).settings.density == 1.2  # the task's
+    trainer = make_trainer(make_cfg(tmp_path / "d", *EMRL_TINY, "trainer.density=3.0"))
+    trainer.problem.run(None, seed=0, n=1)
+    assert seen == [3.0]
 
 
 def test_emrl_memory_window_reaches_the_loss(tmp_path):

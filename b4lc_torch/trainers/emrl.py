@@ -58,6 +58,7 @@ from b4lc_torch.trainers.base import (
     open_run,
 )
 from b4lc_torch.workers import RobotWorkers, default_threads
+from suites import terrain
 
 log = logging.getLogger("b4lc_torch.train")
 
@@ -68,7 +69,7 @@ EMRL_KEYS = ("name", "episodes", "K", "num_best", "explore_scale", "decay", "min
              "max_episodes", "memory_updates", "reward_gain", "rbf", "output_scale", "max_torque",
              "init_std", "max_height", "steps", "time_limit", "base_controller", "eval_every",
              "eval_episodes", "plot_group", "num_threads", "converge_tol", "converge_patience",
-             "common_terrain", "relative_to", "workers", "terrains")
+             "common_terrain", "relative_to", "workers", "terrains", "density")
 EMRL_MUTABLE = ("episodes", "eval_every", "eval_episodes", "plot_group", "num_threads",
                 "converge_tol", "converge_patience", "workers")
 #: ``trainer.relative_to``: the reference of a common-terrain return.
@@ -128,6 +129,7 @@ class EMRLSettings:
     relative_to: str = "mean_policy"
     workers: int = 1
     terrains: int = 1
+    density: float = terrain.DENSITY
 
     @property
     def updates(self) -> int:
@@ -138,7 +140,7 @@ class EMRLSettings:
         check_keys(t, EMRL_KEYS)
         optional = ("max_episodes", "memory_updates", "plot_group", "num_threads", "max_torque",
                     "converge_tol", "converge_patience", "common_terrain", "relative_to", "workers",
-                    "terrains")
+                    "terrains", "density")
         if not isinstance(t.get("common_terrain", False), bool):
             raise ConfigError(f"trainer.common_terrain: must be true or false, got {t['common_terrain']!r}")
         relative_to = t.get("relative_to") or "mean_policy"
@@ -179,6 +181,7 @@ class EMRLSettings:
             converge_patience=check_int(t, "converge_patience", ge=1) if "converge_patience" in t else 20,
             common_terrain=bool(t.get("common_terrain", False)), relative_to=relative_to,
             workers=workers, terrains=terrains,
+            density=terrain.DENSITY if t.get("density") is None else check_float(t, "density", gt=0.0),
             **opt_int)
 
 
@@ -211,19 +214,19 @@ class ReflexProblem:
 
     def __init__(self, controller_config: dict, slot: CFVSlot, *, steps: int, time_limit: float,
                  max_height: float, reward_gain: float, num_threads: int | None = None,
-                 compile: bool = False, workers: int = 1):
+                 compile: bool = False, workers: int = 1, density: float = terrain.DENSITY):
         from b4lc_torch.fitness import FITNESS_KEYS, episode_mask, fell, walking_steps, xcom_return
 
         self._metrics, self._keys = (episode_mask, fell, walking_steps, xcom_return), FITNESS_KEYS
         self.slot = slot
         self.dt = float(controller_config["control_timestep"])
-        self.steps, self.time_limit, self.max_height = steps, time_limit, max_height
+        self.steps, self.time_limit, self.max_height, self.density = steps, time_limit, max_height, density
         self.reward_gain, self.num_threads = reward_gain, num_threads
         self.workers = None
         if workers > 1:
             self.workers = RobotWorkers(functools.partial(
                 ReflexProblem, controller_config, slot, steps=steps, time_limit=time_limit,
-                max_height=max_height, reward_gain=reward_gain,
+                max_height=max_height, reward_gain=reward_gain, density=density,
                 num_threads=num_threads or default_threads(workers), compile=compile), workers)
         else:
             self.policy = B4LC(controller_config, cfv=slot, compile=compile)
@@ -249,7 +252,8 @@ class ReflexProblem:
         try:
             rollout = rollout_batch(self.policy, "rough", n, seed, time_limit=self.time_limit,
                                     step_limit=self.steps, terrain_seed=terrain_seed,
-                                    max_height=self.max_height, num_threads=self.num_threads,
+                                    max_height=self.max_height, density=self.density,
+                                    num_threads=self.num_threads,
                                     keys=self._keys)
         finally:
             self.slot.set_episode_theta(None)
@@ -297,7 +301,7 @@ class EMRLTrainer:
                              explore_decay=s.decay, min_scale=s.min_scale, max_episodes=s.max_episodes,
                              memory_updates=s.memory_updates, seed=self.seed)
         self.problem = ReflexProblem(self.base_config, self.slot, steps=s.steps, time_limit=s.time_limit,
-                                     max_height=s.max_height, reward_gain=s.reward_gain,
+                                     max_height=s.max_height, density=s.density, reward_gain=s.reward_gain,
                                      num_threads=s.num_threads, compile=self.run["compile"],
                                      workers=s.workers)
         history = None

@@ -24,6 +24,7 @@ output_scale: 1.0          # N m per unit of theta^T Phi
 max_torque: 60.0           # N m clamp of the CFV torque (null: none)
 init_std: 2.0              # theta_0 ~ N(0, init_std^2) ("initialized randomly", Sec. V-B)
 max_height: 0.06           # m, training ground (6 cm: more falls, a clearer signal; tested on 4 cm)
+density: 1.2               # structures per m² of the training ground (the rough task's default)
 steps: 30                  # walking steps that end an episode (or a fall)
 time_limit: 25.0           # s, safety net
 base_controller: optimized # falls back to hand_tuned (log line) while configs/controller/optimized.yaml is missing
