@@ -24,15 +24,17 @@ from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control.presets import load_controller
 from b4lc_torch.envs import make_env
 
-__all__ = ["EPISODE_KEYS", "SUMMARY_KEYS", "TABLE1_KEYS", "actuator_limits", "rollout_batch",
+__all__ = ["EPISODE_KEYS", "SUMMARY_KEYS", "FALL_KEYS", "TABLE1_KEYS", "actuator_limits", "rollout_batch",
            "run_episodes", "summarise", "format_table", "table1_comparison", "format_table1", "write_table1_csv",
            "torch_threads"]
 
 EPISODE_KEYS = ("seed", "steps", "fell", "mean_speed", "velocity_deviation_pct",
                 "ankle_torque_per_cycle", "hip_torque_per_cycle", "xcom_deviation_per_cycle",
-                "flight_fraction", "contact_time")
+                "flight_fraction", "contact_time", "end_peak_speed", "end_swing_contact")
 SUMMARY_KEYS = ("success_rate", "mean_speed", "velocity_deviation_pct", "ankle_torque_per_cycle",
                 "hip_torque_per_cycle", "xcom_deviation_per_cycle", "flight_fraction", "contact_time")
+#: Summary means over the episodes that fell only: how they fell (:func:`fitness.end_peak_speed`).
+FALL_KEYS = ("end_peak_speed", "end_swing_contact")
 
 
 @functools.lru_cache(maxsize=1)
@@ -151,15 +153,19 @@ def summarise(td: TensorDictBase, seed: int = 0, steps: int = 30, v_ref: float =
     ``hip_torque_per_cycle`` (N m, torques clipped to ``limits``, default the actuator limits)
     and ``xcom_deviation_per_cycle`` (m) of Table I, and ``flight_fraction`` (share of cyclic
     walking with no foot on the ground, :func:`fitness.flight_fraction`) and ``contact_time``
-    (ground contact per step in cyclic walking, s, :func:`fitness.contact_time`). Summary:
-    ``success_rate`` (fraction with ``steps`` walking steps and no fall) and the NaN-skipping
-    mean of each metric.
+    (ground contact per step in cyclic walking, s, :func:`fitness.contact_time`), and how the
+    episode ended: ``end_peak_speed`` (m/s, highest CoM speed in its last second) and
+    ``end_swing_contact`` (s a swing foot bore weight in its last 0.8 s). Summary:
+    ``success_rate`` (fraction with ``steps`` walking steps and no fall), the NaN-skipping
+    mean of each metric of :data:`SUMMARY_KEYS`, ``falls`` and the means of :data:`FALL_KEYS`
+    over the falls (``fall_end_peak_speed``, ``fall_end_swing_contact``; None without falls).
     """
     limits = actuator_limits() if limits is None else limits
     s_w, fell = F.walking_steps(td), F.fell(td)
     t1 = F.table1(td, v_ref=v_ref, limits=limits)
     speed = F.mean_speed(td, first_step=5, last_step=steps)
     flight, contact = F.flight_fraction(td), F.contact_time(td)
+    peak, scuff = F.end_peak_speed(td), F.end_swing_contact(td)
     success = (s_w >= steps) & ~fell
     episodes = []
     for i in range(td.batch_size[0]):
@@ -169,10 +175,15 @@ def summarise(td: TensorDictBase, seed: int = 0, steps: int = 30, v_ref: float =
             **{k: _value(t1[k][i]) for k in ("velocity_deviation_pct", "ankle_torque_per_cycle",
                                              "hip_torque_per_cycle", "xcom_deviation_per_cycle")},
             "flight_fraction": _value(flight[i]), "contact_time": _value(contact[i]),
+            "end_peak_speed": _value(peak[i]), "end_swing_contact": _value(scuff[i]),
         })
     summary = {"success_rate": float(success.float().mean())}
     for k in SUMMARY_KEYS[1:]:
         summary[k] = _nanmean([e[k] for e in episodes])
+    falls = [e for e in episodes if e["fell"]]
+    summary["falls"] = len(falls)
+    for k in FALL_KEYS:
+        summary["fall_" + k] = _nanmean([e[k] for e in falls]) if falls else None
     return {"episodes": episodes, "summary": summary}
 
 
@@ -197,6 +208,9 @@ def format_table(result: dict) -> str:
                  f"{f(s['ankle_torque_per_cycle'], '.1f')} N m/cycle | hip {f(s['hip_torque_per_cycle'], '.1f')} "
                  f"N m/cycle | dXcom {f(s['xcom_deviation_per_cycle'], '.3f')} m/cycle | flight "
                  f"{f(s['flight_fraction'], '.2f')} | contact {f(s['contact_time'], '.3f')} s")
+    if s["falls"]:
+        lines.append(f"falls {s['falls']}: peak speed in the last second {f(s['fall_end_peak_speed'], '.2f')} "
+                     f"m/s, swing foot on the ground {f(s['fall_end_swing_contact'], '.3f')} s in the last 0.8 s")
     return "\n".join(lines)
 
 

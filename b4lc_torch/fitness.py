@@ -41,7 +41,7 @@ from tensordict import TensorDict, TensorDictBase
 from tensordict.utils import NestedKey
 
 from b4lc_torch.control.modes import CYCLIC_WALKING
-from b4lc_torch.control.phases import WEIGHT_ACCEPTANCE
+from b4lc_torch.control.phases import LEG_SWING, WEIGHT_ACCEPTANCE
 from b4lc_torch.objectives.emrl import CONTROL_DT as SAMPLE_PERIOD
 from b4lc_torch.objectives.emrl import episode_return, reward_from_xcom
 
@@ -191,6 +191,33 @@ def _masked_mean(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     n = mask.sum(1)
     mean = _masked_sum(x, mask) / n.clamp_min(1)
     return torch.where(n > 0, mean, torch.full_like(mean, float("nan")))
+
+
+# -- fall diagnosis -----------------------------------------------------------------------------
+# How this gait falls on rough ground: the body speeds up (a "runaway", the disturbance CFV is
+# meant to reject), then a swing foot meets the ground before it gets ahead of the body.
+
+def _end_window(td: TensorDictBase, seconds: float) -> torch.Tensor:
+    """``[B, T]`` bool: the valid rows of the last ``seconds`` s of each robot's episode."""
+    mask = episode_mask(td)
+    rows = max(1, int(round(seconds / control_dt(td))))
+    t = torch.arange(mask.shape[1], device=mask.device)[None]
+    return mask & (t > _last_index(mask)[:, None] - rows)
+
+
+def end_peak_speed(td: TensorDictBase, window: float = 1.0) -> torch.Tensor:
+    """``[B]`` highest forward CoM speed (m/s) in the episode's last ``window`` s."""
+    speed = forward_speed(td).masked_fill(~_end_window(td, window), float("-inf"))
+    return speed.max(1).values
+
+
+def end_swing_contact(td: TensorDictBase, window: float = 0.8, force: float = 50.0) -> torch.Tensor:
+    """``[B]`` seconds in the episode's last ``window`` s during which a leg in leg swing
+    (``("next", "b4lc", "phase")``) bore at least ``force`` N (the larger of the two legs): a
+    swing foot that hit the ground before getting ahead of the body."""
+    swing = _squeeze(td.get(("next", "b4lc", "phase"))) == LEG_SWING
+    scuff = swing & (_foot_load(td) >= force) & _end_window(td, window)[..., None]
+    return scuff.sum(1).max(-1).values.to(torch.float32) * control_dt(td)
 
 
 # -- PSO fitness, Eqs. (5)-(9) ------------------------------------------------------------------

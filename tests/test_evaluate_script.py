@@ -9,10 +9,10 @@ ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "scripts" / "evaluate.py"
 EPISODE_KEYS = {"seed", "steps", "fell", "mean_speed", "velocity_deviation_pct",
                 "ankle_torque_per_cycle", "hip_torque_per_cycle", "xcom_deviation_per_cycle", "flight_fraction",
-                "contact_time"}
+                "contact_time", "end_peak_speed", "end_swing_contact"}
 SUMMARY_KEYS = {"success_rate", "mean_speed", "velocity_deviation_pct", "ankle_torque_per_cycle",
                 "hip_torque_per_cycle", "xcom_deviation_per_cycle", "flight_fraction",
-                "contact_time"}
+                "contact_time", "falls", "fall_end_peak_speed", "fall_end_swing_contact"}
 
 
 def run(tmp_path, *overrides):
@@ -40,6 +40,7 @@ def test_evaluate_writes_json(tmp_path):
     assert set(result["summary"]) == SUMMARY_KEYS
     assert 0.0 <= result["summary"]["success_rate"] <= 1.0
     assert all(is_number_or_null(v) for v in result["summary"].values())
+    assert result["summary"]["falls"] == sum(e["fell"] for e in result["episodes"])
     assert "success rate" in proc.stdout
 
 

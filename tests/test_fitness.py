@@ -299,7 +299,7 @@ def test_normalised_cycle_resamples_onto_phase():
 # -- the env: keys and shapes, not walking quality ---------------------------------------------------
 
 def test_run_episodes_smoke():
-    from b4lc_torch.evaluation import EPISODE_KEYS, SUMMARY_KEYS, run_episodes, summarise
+    from b4lc_torch.evaluation import EPISODE_KEYS, FALL_KEYS, SUMMARY_KEYS, run_episodes, summarise
 
     td = run_episodes("hand_tuned", task="walk", episodes=2, seed=3, steps=30, time_limit=0.4)
     B, T = td.batch_size
@@ -315,7 +315,8 @@ def test_run_episodes_smoke():
     result = summarise(td, seed=3, steps=30)
     assert [e["seed"] for e in result["episodes"]] == [3, 4]
     assert all(tuple(e) == EPISODE_KEYS for e in result["episodes"])
-    assert tuple(result["summary"]) == SUMMARY_KEYS
+    assert tuple(result["summary"]) == SUMMARY_KEYS + ("falls",) + tuple("fall_" + k for k in FALL_KEYS)
+    assert result["summary"]["falls"] == 0 and result["summary"]["fall_end_peak_speed"] is None
 
 
 def test_table1_comparison_means_stds_and_improvement():
@@ -343,3 +344,21 @@ def test_fitness_keys_are_all_the_fitness_reads():
     for key, value in F.fitness(full, 1.0, 1.0, 5.0, 0.2).items():
         assert torch.equal(value, F.fitness(kept, 1.0, 1.0, 5.0, 0.2)[key]), key
     assert torch.equal(F.xcom_return(full, 3.0), F.xcom_return(kept, 3.0))
+
+
+def test_fall_diagnosis_reads_the_last_window_of_each_episode():
+    td = make_td(B=2, T=200, dt=0.01)           # 1 s = 100 rows, 0.8 s = 80
+    td["com_vel"][0, :, 0] = 1.0
+    td["com_vel"][0, 5, 0] = 9.0                # before robot 0's last second: not seen
+    td["com_vel"][0, 150, 0] = 2.5
+    end_at(td, 1, 49)                           # robot 1: a 0.5 s episode
+    td["com_vel"][1, :50, 0] = torch.linspace(1.0, 2.0, 50)
+    td["com_vel"][1, 60, 0] = 7.0               # after robot 1's episode: not seen
+    assert F.end_peak_speed(td).tolist() == pytest.approx([2.5, 2.0])
+    force = torch.zeros(2, 200, 4)
+    force[:, :, 2] = 500.0                      # right foot down throughout ...
+    td["next", "b4lc", "phase"][:, :, 1] = LEG_SWING
+    td["next", "foot_force"] = force            # ... while in leg swing
+    assert F.end_swing_contact(td).tolist() == pytest.approx([0.8, 0.5])
+    force[:, :, 2] = 20.0                       # below the 50 N threshold
+    assert F.end_swing_contact(td).tolist() == [0.0, 0.0]
