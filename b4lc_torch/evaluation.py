@@ -183,7 +183,7 @@ def summarise(td: TensorDictBase, seed: int = 0, steps: int = 30, v_ref: float =
     falls = [e for e in episodes if e["fell"]]
     summary["falls"] = len(falls)
     for k in FALL_KEYS:
-        summary["fall_" + k] = _nanmean([e[k] for e in falls]) if falls else None
+        summary["fall_" + k] = _nanmean([e[k] for e in falls])  # None without falls
     return {"episodes": episodes, "summary": summary}
 
 
