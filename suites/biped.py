@@ -1,7 +1,13 @@
-"""The ``biped`` domain: a 21-DoF, 1.8 m, 75 kg humanoid walking on flat or rough ground.
+"""The ``biped`` domain: a 21-DoF, 1.8 m, 75 kg humanoid walking on flat, rough or sloped ground.
 
 Built like ``dm_control/suite/walker.py``: a ``Physics`` with named readings, one ``Task`` class,
-and tasks as functions (``walk``, ``rough``) registered in ``SUITE``.
+and tasks as functions (``walk``, ``rough``, ``slope``) registered in ``SUITE``.
+
+Actions are joint torques in N m, bounded by the actuators' ``ctrlrange`` (B4LC computes
+torques), not dm_control's benchmark convention of [-1, 1]. For learning code that expects
+[-1, 1], wrap the env: ``dm_control.suite.wrappers.action_scale.Wrapper(env, -1, 1)`` here, or
+``TransformedEnv(make_env(...), torchrl.envs.ActionScaling())`` for the batched TorchRL env;
+both map 1 to the torque limit.
 
 Time steps (defaults): physics 1 ms (``biped.xml``), control 2 ms (500 Hz torque feedback); a probe
 fell within a few steps at 250 Hz and 1 ms physics was the most robust.
@@ -26,6 +32,7 @@ DEFAULT_CONTROL_TIMESTEP = 0.002
 DEFAULT_PHYSICS_TIMESTEP = 0.001  # biped.xml's; 2 ms also walks, 1 ms is the most robust
 DEFAULT_TIME_LIMIT = 30.0
 V_REF = 1.2  # m/s, paper Section VI-A
+MAX_SLOPE_DEG = 30.0  # steeper than any walking slope; keeps the ground boxes well-posed
 # Standing pose: slight knee flexion, ankle compensates so the sole stays flat.
 STANDING_POSE = {"knee": 0.10, "ankle_y": -0.05, "hip_y": -0.05}
 
@@ -38,18 +45,41 @@ SUITE = containers.TaggedTasks()
 PATCH_DEPTH = 0.003
 
 
-def get_model_and_assets(rough: bool = False):
+_FLOOR = '<geom name="floor" type="plane" size="60 10 0.1" material="grid" contype="1" conaffinity="2"/>'
+# Slope ground: two boxes this long (half-length) and thick (half-thickness), wide as the floor.
+SLOPE_HALF_LENGTH, SLOPE_HALF_THICKNESS = 60.0, 0.5
+
+
+def get_model_and_assets(rough: bool = False, slope_deg: float = 0.0, slope_start: float = 0.0):
     """The MJCF string and its (empty) asset dict, as dm_control suites return them.
 
     ``rough`` makes the heightfield patch collide, just below the floor. This is decided at
     compile time: MuJoCo ignores collision filters changed on a compiled model.
+    A non-zero ``slope_deg`` replaces the floor plane by a flat box up to x = ``slope_start`` and
+    a box inclined by ``slope_deg`` (> 0 uphill) beyond it: a plane is a half-space, which
+    would also rise above the flat start of a downhill slope.
     """
     with open(_XML) as f:
         xml = f.read()
     if rough:
         xml = xml.replace('pos="14 0 -10" material="terrain"\n          contype="0" conaffinity="0"',
                           f'pos="14 0 {-PATCH_DEPTH}" material="terrain" contype="1" conaffinity="2"')
+    if slope_deg:
+        xml = xml.replace(_FLOOR, _slope_geoms(np.radians(slope_deg), slope_start))
     return xml, {}
+
+
+def _slope_geoms(angle: float, start: float) -> str:
+    length, thick = SLOPE_HALF_LENGTH, SLOPE_HALF_THICKNESS
+    flat_half = (start + length) / 2  # the flat box spans x in [-length, start]
+    # The incline's top face starts at (start, 0): centre = start + length * along - thick * normal.
+    cx = start + length * np.cos(angle) + thick * np.sin(angle)
+    cz = length * np.sin(angle) - thick * np.cos(angle)
+    ground = 'material="grid" contype="1" conaffinity="2"'
+    return (f'<geom name="floor" type="box" pos="{start - flat_half} 0 {-thick}" '
+            f'size="{flat_half} 10 {thick}" {ground}/>\n'
+            f'    <geom name="slope" type="box" pos="{cx} 0 {cz}" euler="0 {-angle} 0" '
+            f'size="{length} 10 {thick}" {ground}/>')
 
 
 class Physics(mujoco.Physics):
@@ -140,6 +170,8 @@ class Biped(base.Task):
     ``stall_window`` s (``None``: never). ``step_limit`` (walking steps, None = unlimited) ends
     it as success (truncation). Rough ground: structures up to ``max_height`` m, ``density`` of
     them per m² (:func:`suites.terrain.structures`), from ``terrain_seed`` or the task's RNG.
+    Slope: an incline of ``slope_deg`` degrees (> 0 uphill) from x = ``flat_length`` m on; the
+    fall test then measures the pelvis height above the ground under it (:meth:`ground_height`).
     """
 
     def __init__(self, max_height: float = 0.0, terrain_seed: int | None = None,
@@ -147,18 +179,23 @@ class Biped(base.Task):
                  max_pitch: float = 0.8, max_roll: float = 0.6, min_height: float = 0.6,
                  step_limit: int | None = None, stall_window: float | None = 2.0,
                  stall_distance: float = 0.2, density: float = terrain.DENSITY, rough: bool = False,
-                 random=None):
+                 slope_deg: float = 0.0, random=None):
         checks = {"max_height": max_height, "density": density, "v_ref": v_ref, "init_noise": init_noise,
                   "flat_length": flat_length, "max_pitch": max_pitch, "max_roll": max_roll,
                   "min_height": min_height, "stall_distance": stall_distance}
         for key, value in checks.items():
             if not np.isfinite(value) or value < 0:
                 raise ValueError(f"biped task kwarg {key!r} must be finite and >= 0, got {value!r}")
+        if not abs(slope_deg) < MAX_SLOPE_DEG:
+            raise ValueError(f"biped task kwarg 'slope_deg' must be within ±{MAX_SLOPE_DEG}, "
+                             f"got {slope_deg!r}")
+        if rough and slope_deg:  # the rough patch lies on the flat floor
+            raise ValueError("biped 'rough' ground is level: use the 'slope' task for slope_deg")
         if step_limit is not None and step_limit < 1:
             raise ValueError(f"biped task kwarg 'step_limit' must be >= 1 or None, got {step_limit!r}")
         self.max_height, self.terrain_seed, self.rough = float(max_height), terrain_seed, rough
         self.v_ref, self.init_noise, self.flat_length = v_ref, init_noise, flat_length
-        self.density = float(density)
+        self.density, self.slope_deg = float(density), float(slope_deg)
         self.fall_limits = dict(max_pitch=max_pitch, max_roll=max_roll, min_height=min_height)
         if stall_window is not None and not stall_window > 0:
             raise ValueError(f"biped task kwarg 'stall_window' must be > 0 or None, got {stall_window!r}")
@@ -180,6 +217,10 @@ class Biped(base.Task):
         sx, sy = model.hfield_size[0][:2]
         return terrain.structures(rng, nrow, ncol, sx, sy, self.max_height, self.flat_length,
                                   density=self.density)
+
+    def ground_height(self, x: np.ndarray) -> np.ndarray:
+        """Height (m) of the ground at world x (any shape): 0 up to ``flat_length``, then the slope."""
+        return np.tan(np.radians(self.slope_deg)) * np.maximum(np.asarray(x) - self.flat_length, 0.0)
 
     def initialize_episode(self, physics: Physics) -> None:
         self.heights = self.make_terrain(physics.model)
@@ -210,7 +251,8 @@ class Biped(base.Task):
         if physics.diverged or self.stalled:
             return 0.0
         r = physics.readings()
-        if readings.fallen(r["pelvis_pos"], r["pelvis_rpy"], **self.fall_limits):
+        ground = self.ground_height(r["pelvis_pos"][0])
+        if readings.fallen(r["pelvis_pos"], r["pelvis_rpy"], ground=ground, **self.fall_limits):
             return 0.0
         if self.step_limit is not None and self.steps.steps[0] >= self.step_limit:
             return 1.0  # success: dm_control ends the episode with discount 1 (truncation)
@@ -258,7 +300,8 @@ def _environment(task: Biped, time_limit, environment_kwargs,
                  physics_timestep: float) -> control.Environment:
     if not 0 < physics_timestep <= 0.002:
         raise ValueError(f"physics_timestep must be in (0, 0.002] s, got {physics_timestep}")
-    physics = Physics.from_xml_string(*get_model_and_assets(rough=task.rough))
+    physics = Physics.from_xml_string(*get_model_and_assets(task.rough, task.slope_deg,
+                                                            task.flat_length))
     physics.model.opt.timestep = physics_timestep
     kwargs = {"control_timestep": DEFAULT_CONTROL_TIMESTEP, **(environment_kwargs or {})}
     return control.Environment(physics, task, time_limit=time_limit, **kwargs)
@@ -270,6 +313,8 @@ def walk(time_limit=DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None,
     """Walk on flat ground at V_ref = 1.2 m/s, starting from standing."""
     if (task_kwargs.get("max_height") or 0) > 0:
         raise ValueError("biped 'walk' is flat ground: use the 'rough' task for max_height > 0")
+    if task_kwargs.get("slope_deg"):
+        raise ValueError("biped 'walk' is flat ground: use the 'slope' task for slope_deg")
     return _environment(Biped(random=random, **task_kwargs), time_limit, environment_kwargs,
                         physics_timestep)
 
@@ -279,4 +324,15 @@ def rough(time_limit=DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None, m
           physics_timestep=DEFAULT_PHYSICS_TIMESTEP, **task_kwargs):
     """Flat for the first ``flat_length`` m (~5 steps), then structures up to ``max_height`` m."""
     task = Biped(max_height=max_height, rough=True, random=random, **task_kwargs)
+    return _environment(task, time_limit, environment_kwargs, physics_timestep)
+
+
+@SUITE.add("benchmarking")
+def slope(time_limit=DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None, slope_deg=5.0,
+          flat_length=2.0, physics_timestep=DEFAULT_PHYSICS_TIMESTEP, **task_kwargs):
+    """Flat for the first ``flat_length`` m (~3 steps), then an incline of ``slope_deg`` degrees
+    (> 0 uphill, < 0 downhill): the paper's future work, walking on slopes."""
+    if (task_kwargs.get("max_height") or 0) > 0:
+        raise ValueError("biped 'slope' has smooth ground: use the 'rough' task for max_height > 0")
+    task = Biped(slope_deg=slope_deg, flat_length=flat_length, random=random, **task_kwargs)
     return _environment(task, time_limit, environment_kwargs, physics_timestep)

@@ -67,6 +67,9 @@ def observe(qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray,
             layout: SensorLayout) -> dict[str, np.ndarray]:
     """All observations of the biped, each ``[..., dim]``; the keys of the env's observation spec.
 
+    Every value is a fresh array, never a view of the arguments: the suite passes MuJoCo's live
+    ``qpos`` / ``qvel``, and dm_control requires that consecutive observations share no memory.
+
     * ``joint_pos`` / ``joint_vel`` [21]: the actuated joints in actuator order (``JOINTS``).
     * ``pelvis_pos`` [3], ``pelvis_rpy`` [3], ``pelvis_vel`` [3] (world), ``pelvis_angvel`` [3] (world).
     * ``torso_rpy`` [3], ``torso_angvel`` [3]: the upper body above the abdomen joints.
@@ -79,11 +82,11 @@ def observe(qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray,
     # One conversion for both orientations (pelvis from qpos, torso from its sensor).
     rpy = quat_to_rpy(np.stack([qpos[..., 3:7], layout(sensordata, "torso_quat")], axis=-2))
     return {
-        "joint_pos": qpos[..., 7:],
-        "joint_vel": qvel[..., 6:],
-        "pelvis_pos": qpos[..., 0:3],
+        "joint_pos": qpos[..., 7:].copy(),
+        "joint_vel": qvel[..., 6:].copy(),
+        "pelvis_pos": qpos[..., 0:3].copy(),
         "pelvis_rpy": rpy[..., 0, :],
-        "pelvis_vel": qvel[..., 0:3],
+        "pelvis_vel": qvel[..., 0:3].copy(),
         "pelvis_angvel": layout(sensordata, "pelvis_angvel"),
         "torso_rpy": rpy[..., 1, :],
         "torso_angvel": layout(sensordata, "torso_angvel"),
@@ -97,13 +100,15 @@ def observe(qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray,
 
 
 def fallen(pelvis_pos: np.ndarray, pelvis_rpy: np.ndarray, *, max_pitch: float,
-           max_roll: float, min_height: float) -> np.ndarray:
+           max_roll: float, min_height: float, ground: np.ndarray | float = 0.0) -> np.ndarray:
     """Fall test of Section V-A: pelvis pitch or roll beyond a threshold, or the pelvis too low.
 
-    ``min_height`` is the pelvis height in world z; terrain structures are a few cm at most.
+    ``min_height`` is the pelvis height above ``ground``, the ground height under the pelvis
+    (a slope's, see ``suites.biped.Biped.ground_height``); rough-ground structures are a few cm
+    at most and count as height 0.
     """
     return ((np.abs(pelvis_rpy[..., 1]) > max_pitch) | (np.abs(pelvis_rpy[..., 0]) > max_roll)
-            | (pelvis_pos[..., 2] < min_height))
+            | (pelvis_pos[..., 2] - ground < min_height))
 
 
 class StepCounter:

@@ -196,6 +196,59 @@ def test_walk_is_flat():
     assert model.geom_pos[model.geom("terrain").id][2] < -1.0
 
 
+def _ground_below(env, x: float, y: float = 0.3) -> tuple[float, str]:
+    """Height of the first ground geom under (x, y), found by a ray from 10 m up, and its name."""
+    model, data = env.physics.model.ptr, env.physics.data.ptr
+    geom = np.zeros(1, np.int32)
+    dist = mujoco.mj_ray(model, data, np.array([x, y, 10.0]), np.array([0.0, 0.0, -1.0]),
+                         None, 1, -1, geom)
+    return 10.0 - dist, model.geom(int(geom[0])).name
+
+
+@pytest.mark.parametrize("slope_deg", [5.0, -10.0])
+def test_slope_ground(slope_deg):
+    env = suites.load("biped", "slope", task_kwargs={"random": 0, "slope_deg": slope_deg})
+    ts = env.reset()
+    rise = np.tan(np.radians(slope_deg))
+    # Flat start of 2 m where the robot stands, then the incline (same as ground_height).
+    for x in (-1.0, 0.0, 1.99):
+        assert _ground_below(env, x) == (pytest.approx(0.0, abs=1e-9), "floor")
+    for x in (2.01, 3.0, 10.0, 25.0):
+        height, name = _ground_below(env, x)
+        assert name == "slope" and height == pytest.approx(rise * (x - 2.0), abs=1e-9)
+        assert env.task.ground_height(x) == pytest.approx(height, abs=1e-9)
+    assert 0.0 < min(biped._sole_bottom(env.physics.model.ptr, env.physics.data.ptr, leg)
+                     for leg in readings.LEGS) < 1e-3
+    assert ts.observation["pelvis_pos"][2] > 0.9
+    with pytest.raises(ValueError, match="slope_deg"):
+        suites.load("biped", "slope", task_kwargs={"slope_deg": 45.0})
+    with pytest.raises(ValueError, match="rough"):
+        suites.load("biped", "slope", task_kwargs={"max_height": 0.02})
+    for task in ("walk", "rough"):
+        with pytest.raises(ValueError, match="'slope' task"):
+            suites.load("biped", task, task_kwargs={"slope_deg": 5.0})
+
+
+def test_slope_is_seeded():
+    def first(seed):
+        env = suites.load("biped", "slope", task_kwargs={"random": seed, "slope_deg": 8.0})
+        return env.reset().observation["joint_pos"]
+    np.testing.assert_array_equal(first(3), first(3))
+    assert not np.array_equal(first(3), first(4))
+
+
+@pytest.mark.parametrize("slope_deg,height,falls", [(10.0, 0.9, False), (-10.0, 0.9, False),
+                                                     (-10.0, 0.5, True), (10.0, 0.5, True)])
+def test_slope_fall_uses_local_ground(slope_deg, height, falls):
+    """A pelvis ``height`` m above the slope at x = 10 m: the fall test measures from the slope,
+    not from z = 0 (at 10 deg the ground there is 1.41 m above or below the start)."""
+    env = suites.load("biped", "slope", task_kwargs={"random": 0, "slope_deg": slope_deg})
+    env.reset()
+    env.physics.data.qpos[0] = 10.0
+    env.physics.data.qpos[2] = env.task.ground_height(10.0) + height
+    assert (env.task.get_termination(env.physics) == 0.0) is falls
+
+
 # -- falls and divergence -----------------------------------------------------------------------
 
 def test_fallen_synthetic():
