@@ -319,3 +319,114 @@ def test_standing_robot_stalls():
     env.close()
     with pytest.raises(ValueError, match="stall_window"):
         make_env("walk", num_envs=1, stall_window=0.0)
+
+
+# -- applied forces and pushes --------------------------------------------------------------------
+
+def _lift(physics):
+    """Lifts the robot 1 m into the air: no contacts, so only the applied force changes its
+    horizontal momentum."""
+    physics.data.qpos[2] += 1.0
+
+
+def _mass(physics) -> float:
+    return float(physics.model.body_subtreemass[0])
+
+
+# The integrator conserves the momentum of the swinging, free-falling limbs to ~0.2 % of a push.
+RTOL_MOMENTUM = 5e-3
+
+
+@pytest.mark.parametrize("field", ["xfrc_applied", "qfrc_applied"])
+def test_applied_force_changes_com_velocity(field):
+    """F written into robot 1's ``Physics`` for Δt = 0.1 s changes its CoM velocity by F Δt / m,
+    then stays applied until cleared; robot 0 (no force) keeps its velocity."""
+    force, steps = 1000.0, 50
+    env = make_env("walk", num_envs=2, seed=0)
+    td = env.reset()
+    for physics in env.physics:
+        _lift(physics)
+    nxt, td = step(env, td)
+    v0 = nxt["com_vel"][:, 0].double()
+    if field == "xfrc_applied":
+        env.physics[1].data.xfrc_applied[env.physics[1].model.body("pelvis").id, 0] = force
+    else:
+        env.physics[1].data.qfrc_applied[0] = force  # the free joint's x: a force at the pelvis
+    for _ in range(steps):
+        nxt, td = step(env, td)
+    getattr(env.physics[1].data, field)[:] = 0.0
+    for _ in range(3):
+        nxt, td = step(env, td)
+    dv = nxt["com_vel"][:, 0].double() - v0
+    expected = force * steps * env.control_timestep / _mass(env.physics[1])
+    assert dv[1].item() == pytest.approx(expected, rel=RTOL_MOMENTUM)
+    assert abs(dv[0].item()) < 1e-3
+    assert not nxt["done"].any()
+    for _ in range(3):  # cleared: no more change
+        nxt, td = step(env, td)
+    assert nxt["com_vel"][1, 0].double() - v0[1] == pytest.approx(dv[1].item(), abs=1e-3)
+    env.close()
+
+
+def test_applied_force_suite_env():
+    """The single-robot suite env (dm_control's own ``mj_step``) gives the same F Δt / m."""
+    env = suites.load("biped", "walk", task_kwargs={"random": 0})
+    env.reset()
+    _lift(env.physics)
+    v0 = env.step(np.zeros(21)).observation["com_vel"][0]
+    env.physics.data.xfrc_applied[env.physics.model.body("pelvis").id, 0] = 1000.0
+    for _ in range(50):
+        ts = env.step(np.zeros(21))
+    expected = 1000.0 * 50 * biped.DEFAULT_CONTROL_TIMESTEP / _mass(env.physics)
+    assert ts.observation["com_vel"][0] - v0 == pytest.approx(expected, rel=RTOL_MOMENTUM)
+
+
+def test_push_schedule():
+    """push_force acts on the pelvis during [push_time, push_time + push_duration) of each
+    episode: F D / m, after a reset again."""
+    force, push_time, duration = np.array([300.0, -150.0, 0.0]), 0.02, 0.1
+    env = make_env("walk", num_envs=1, seed=0, push_force=force, push_time=push_time,
+                   push_duration=duration)
+    for episode in range(2):
+        td = env.reset()
+        _lift(env.physics[0])
+        times, com_vel = [], []
+        for _ in range(80):
+            nxt, td = step(env, td)
+            times.append(nxt["time"][0, 0].item())
+            com_vel.append(nxt["com_vel"][0, :2].double().numpy())
+        times, com_vel = np.array(times), np.array(com_vel)
+        dv = com_vel - com_vel[0]
+        np.testing.assert_allclose(dv[-1], force[:2] * duration / _mass(env.physics[0]),
+                                   rtol=RTOL_MOMENTUM, atol=1e-3)
+        # Nothing before the push, nothing after it (readings lag by one 1 ms physics step).
+        np.testing.assert_allclose(dv[times <= push_time], 0.0, atol=1e-4)
+        after = times > push_time + duration + 0.002
+        np.testing.assert_allclose(dv[after], dv[after][:1].repeat(after.sum(), 0), atol=1e-3)
+    env.close()
+    for bad in ({"push_force": (1.0, 2.0)}, {"push_force": (0, 0, np.nan)},
+                {"push_force": (1, 0, 0), "push_duration": 0.0},
+                {"push_force": (1, 0, 0), "push_time": -1.0}):
+        with pytest.raises(ValueError, match="push"):
+            make_env("walk", 1, **bad)
+
+
+# -- slope ----------------------------------------------------------------------------------------
+
+def test_slope_env():
+    """make_env("slope", slope_deg=...) is seeded like the suite task, and its fall test measures
+    the pelvis height above the slope: robot 0 stands 0.9 m above the downhill slope at x = 10 m
+    (world z -0.51), robot 1 only 0.5 m."""
+    env = make_env("slope", num_envs=2, seed=3, slope_deg=-10.0)
+    td = env.reset()
+    suite_env = suites.load("biped", "slope", task_kwargs={"random": 3, "slope_deg": -10.0})
+    np.testing.assert_allclose(td["joint_pos"][0].numpy(), suite_env.reset().observation["joint_pos"],
+                               rtol=1e-6)
+    for physics, height in zip(env.physics, (0.9, 0.5)):
+        physics.data.qpos[0] = 10.0
+        physics.data.qpos[2] = env.tasks[0].ground_height(10.0) + height
+    nxt, _ = step(env, td)
+    assert nxt["terminated"][:, 0].tolist() == [False, True]
+    assert nxt["pelvis_pos"][0, 2] < 0.0
+    check_env_specs(env)
+    env.close()

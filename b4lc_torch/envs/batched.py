@@ -33,7 +33,10 @@ OBS_DIMS = {
     "foot_pos": 6, "foot_vel": 6, "foot_force": 4, "time": 1, "step_count": 1,
 }
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS  # layout of a state row: time, qpos, qvel, ...
-_CTRL = int(mujoco.mjtState.mjSTATE_CTRL)
+# Layout of a control row: ctrl [nu], qfrc_applied [nv], xfrc_applied [nbody, 6]. mj_step reads
+# the applied forces from MjData, but a rollout sets MjData from its inputs, so they go in here.
+_CTRL = int(mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_QFRC_APPLIED
+            | mujoco.mjtState.mjSTATE_XFRC_APPLIED)
 # A joint or body moving faster than this (rad/s, m/s) is a diverging simulation, not a robot.
 MAX_SPEED = 1e4
 
@@ -43,8 +46,9 @@ class PhysicsView(Sequence):
 
     The batched state lives in arrays; a robot's ``Physics`` is brought up to date when it is
     first handed out and, from then on, after every step (one ``mj_forward``, so it renders the
-    current pose), and whatever is written into it (a push, a new pose) is read back before the
-    next step.
+    current pose), and whatever is written into it (a new pose, a push) is read back before the
+    next step. Forces written into ``data.xfrc_applied`` / ``data.qfrc_applied`` act on every
+    following step until changed (or until the robot's reset clears them), as in ``mj_step``.
     """
 
     def __init__(self, env: "BipedEnv"):
@@ -61,16 +65,23 @@ class PhysicsView(Sequence):
 
 
 class BipedEnv(EnvBase):
-    """``batch_size=[num_envs]`` TorchRL env of the biped ``walk`` / ``rough`` tasks.
+    """``batch_size=[num_envs]`` TorchRL env of the biped ``walk`` / ``rough`` / ``slope`` tasks.
 
     Args:
-        task: ``"walk"`` or ``"rough"``.
+        task: ``"walk"``, ``"rough"`` or ``"slope"``.
         num_envs: number of simulations N.
         seed: robot i's RNG (initial-state noise, terrain) is seeded with ``seed + i``.
         control_timestep: seconds per ``step`` (a multiple of the 1 ms physics step).
         time_limit: seconds after which an episode is truncated.
         num_threads: stepping threads (default: all cores, at most N).
-        **task_kwargs: ``suites.biped.Biped`` arguments (``max_height``, ``v_ref``, ``step_limit``...);
+        push_force: ``(fx, fy, fz)`` N on the pelvis (world frame, at its centre of mass), applied
+            to every robot during the control steps that start in ``[push_time, push_time +
+            push_duration)`` s of its episode (``None``: no push). The time counts from the reset
+            (what the env knows), not from the controller's cyclic walking: to push T s into
+            cyclic walking, add the time it takes to get there. The push adds to the forces
+            written through ``env.physics[i]``.
+        **task_kwargs: ``suites.biped.Biped`` arguments (``max_height``, ``slope_deg``, ``v_ref``,
+            ``step_limit``...);
             ``terrain_seed`` (rough) may also be a sequence or tensor of one seed per robot.
 
     Each step reports the observations of :data:`OBS_DIMS` (``time`` is the time since the
@@ -90,12 +101,22 @@ class BipedEnv(EnvBase):
     def __init__(self, task: str = "walk", num_envs: int = 1, seed: int = 0,
                  control_timestep: float = biped.DEFAULT_CONTROL_TIMESTEP,
                  time_limit: float = biped.DEFAULT_TIME_LIMIT, num_threads: int | None = None,
-                 device: str = "cpu", **task_kwargs):
+                 push_force: Sequence[float] | None = None, push_time: float = 0.0,
+                 push_duration: float = 0.2, device: str = "cpu", **task_kwargs):
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         if time_limit <= 0:
             raise ValueError(f"time_limit must be > 0, got {time_limit}")
+        if push_force is not None:
+            push_force = np.asarray(push_force, dtype=np.float64)
+            if push_force.shape != (3,) or not np.isfinite(push_force).all():
+                raise ValueError(f"push_force must be 3 finite numbers (N), got {push_force!r}")
+            if not (np.isfinite(push_time) and push_time >= 0 and np.isfinite(push_duration)
+                    and push_duration > 0):
+                raise ValueError(f"push_time must be >= 0 and push_duration > 0, got "
+                                 f"{push_time!r}, {push_duration!r}")
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
+        self.push_force, self.push_time, self.push_duration = push_force, push_time, push_duration
         env_kwargs = {"control_timestep": control_timestep}
         per_robot = [dict(task_kwargs, random=seed + i) for i in range(num_envs)]
         terrain = task_kwargs.get("terrain_seed")
@@ -128,7 +149,12 @@ class BipedEnv(EnvBase):
         self._qpos = self._state[:, 1:1 + model.nq]
         self._qvel = self._state[:, 1 + model.nq:1 + model.nq + model.nv]
         # Rollout buffers: controls held over the k physics steps, states and sensors of each.
-        self._ctrl = np.zeros((n, k, model.nu))
+        self._ctrl = np.zeros((n, k, mujoco.mj_stateSize(model, _CTRL)))
+        self._torque = self._ctrl[..., :model.nu]
+        self._applied = self._ctrl[..., model.nu:]
+        self._qfrc = self._applied[..., :model.nv]
+        self._xfrc = self._applied[..., model.nv:].reshape(n, k, model.nbody, 6)
+        self._pelvis = model.body("pelvis").id
         self._states_out = np.zeros((n, k, nstate))
         self._sensors_out = np.zeros((n, k, model.nsensordata))
         self._attached = np.zeros(n, dtype=bool)
@@ -171,12 +197,22 @@ class BipedEnv(EnvBase):
         data = self._suite_envs[i].physics.data.ptr
         mujoco.mj_getState(self._models[i], data, self._state[i], _STATE)
         self._sensordata[i] = data.sensordata
+        self._qfrc[i] = data.qfrc_applied
+        self._xfrc[i] = data.xfrc_applied
+
+    def _pushing(self) -> np.ndarray:
+        """``[N]`` mask of the robots whose next control step starts inside the push window."""
+        start = self.push_time - 1e-9  # episode times are sums of physics steps: T is inside
+        return (self._time >= start) & (self._time < start + self.push_duration)
 
     def _advance(self, active: np.ndarray) -> np.ndarray:
         """Steps the ``active`` robots by ``control_timestep`` (one rollout call for all of them);
         returns the ``[N]`` mask of diverged simulations."""
+        self._applied[:] = 0.0  # a robot never handed out has no forces but the push
         for i in np.flatnonzero(self._attached):
             self._read_physics(i)
+        if self.push_force is not None:
+            self._xfrc[self._pushing(), :, self._pelvis, :3] += self.push_force
         diverged = np.zeros(len(active), dtype=bool)
         idx = np.flatnonzero(active)
         m = idx.size
@@ -212,7 +248,7 @@ class BipedEnv(EnvBase):
         return TensorDict(views, batch_size=self.batch_size, device=self.device)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        self._ctrl[:] = tensordict.get("action").detach().cpu().numpy()[:, None]
+        self._torque[:] = tensordict.get("action").detach().cpu().numpy()[:, None]
         ended_before = self._ended.copy()
         diverged = self._advance(~ended_before)
         obs = readings.observe(self._qpos, self._qvel, self._sensordata, self._layout)
@@ -220,7 +256,8 @@ class BipedEnv(EnvBase):
         for i in np.flatnonzero(diverged):
             self._suite_envs[i].physics.diverged = True
         terminated = (diverged | (ended_before & self._terminated)
-                      | readings.fallen(obs["pelvis_pos"], obs["pelvis_rpy"], **self._fall_limits))
+                      | readings.fallen(obs["pelvis_pos"], obs["pelvis_rpy"], **self._fall_limits,
+                                      ground=self.tasks[0].ground_height(obs["pelvis_pos"][:, 0])))
         if self._stall is not None:
             terminated |= self._stall.update(self._time, self._qpos[:, 0]) & ~ended_before
         truncated = self._time >= self.time_limit - 1e-9
