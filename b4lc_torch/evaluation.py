@@ -122,7 +122,7 @@ def run_episodes(controller: B4LC | str | Path = "hand_tuned", task: str = "walk
     """
     if not isinstance(controller, B4LC):
         controller = load_controller(controller, cfv=cfv)
-    if task not in ("walk", "rough"):
+    if task not in ("walk", "rough", "slope"):
         raise ValueError(f"task must be 'walk' or 'rough', got {task!r}")
     kwargs = dict(env_kwargs)
     if task == "rough" and max_height is not None:
