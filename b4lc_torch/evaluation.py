@@ -24,17 +24,44 @@ from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control.presets import load_controller
 from b4lc_torch.envs import make_env
 
-__all__ = ["EPISODE_KEYS", "SUMMARY_KEYS", "FALL_KEYS", "TABLE1_KEYS", "actuator_limits", "rollout_batch",
-           "run_episodes", "summarise", "format_table", "table1_comparison", "format_table1", "write_table1_csv",
+__all__ = ["EPISODE_KEYS", "SUMMARY_KEYS", "FALL_KEYS", "GAIT_KEYS", "HUMAN_WALK", "WALK_BOUNDS", "TABLE1_KEYS",
+           "body_weight", "actuator_limits", "rollout_batch",
+           "run_episodes", "summarise", "format_table", "format_gait_report", "walk_violation", "is_walk", "table1_comparison", "format_table1", "write_table1_csv",
            "torch_threads"]
 
-EPISODE_KEYS = ("seed", "steps", "fell", "mean_speed", "velocity_deviation_pct",
-                "ankle_torque_per_cycle", "hip_torque_per_cycle", "xcom_deviation_per_cycle",
-                "flight_fraction", "contact_time", "end_peak_speed", "end_swing_contact")
-SUMMARY_KEYS = ("success_rate", "mean_speed", "velocity_deviation_pct", "ankle_torque_per_cycle",
-                "hip_torque_per_cycle", "xcom_deviation_per_cycle", "flight_fraction", "contact_time")
 #: Summary means over the episodes that fell only: how they fell (:func:`fitness.end_peak_speed`).
 FALL_KEYS = ("end_peak_speed", "end_swing_contact")
+#: The gait report (:func:`fitness.gait_report`): per episode and as summary means.
+GAIT_KEYS = ("flight_fraction", "double_support_fraction", "stance_fraction", "step_time", "step_length",
+             "peak_grf_bw", "stance_knee_flexion", "swing_knee_flexion", "pelvis_excursion")
+#: Human level walking at about 1.2 m/s, ``(low, high)`` of typical adult values, beside the gait
+#: report. Sources: Winter, *Biomechanics and Motor Control of Human Movement* (4th ed. 2009),
+#: ch. 5 and appendix A (step and stride times, stance and double support, knee angles, vertical
+#: ground reaction force); Perry & Burnfield, *Gait Analysis* (2nd ed. 2010), ch. 2-4 (stance 60 %,
+#: double support 2 x 10 %, knee 15-20 deg loading response and 60-65 deg in swing); Gard &
+#: Childress 1997 (vertical pelvis excursion 4-5 cm).
+HUMAN_WALK = {
+    "flight_fraction": (0.0, 0.0), "double_support_fraction": (0.20, 0.24),
+    "stance_fraction": (0.60, 0.62), "step_time": (0.50, 0.58), "step_length": (0.65, 0.75),
+    "peak_grf_bw": (1.05, 1.2), "stance_knee_flexion": (0.26, 0.35),
+    "swing_knee_flexion": (1.05, 1.13), "pelvis_excursion": (0.04, 0.05),
+}
+#: What counts as a human-like walk for this biped, per summary key: ``(low, high, scale)`` with
+#: ``None`` for an open side; ``scale`` is the size of a violation that costs 1 in
+#: :func:`walk_violation` (so bounds in s, rad, BW and fractions weigh alike).
+WALK_BOUNDS = {
+    "mean_speed": (1.08, 1.32, 0.1), "flight_fraction": (None, 0.02, 0.02),
+    "double_support_fraction": (0.12, None, 0.05), "stance_fraction": (0.55, 0.68, 0.05),
+    "step_time": (0.45, 0.65, 0.05), "peak_grf_bw": (None, 1.5, 0.2),
+    "stance_knee_flexion": (0.1, 0.5, 0.1), "swing_knee_flexion": (None, 1.3, 0.1),
+}
+GAIT_UNITS = {"step_time": "s", "step_length": "m", "peak_grf_bw": "BW", "stance_knee_flexion": "rad",
+              "swing_knee_flexion": "rad", "pelvis_excursion": "m"}
+EPISODE_KEYS = ("seed", "steps", "fell", "mean_speed", "velocity_deviation_pct",
+                "ankle_torque_per_cycle", "hip_torque_per_cycle", "xcom_deviation_per_cycle",
+                "contact_time", "end_peak_speed", "end_swing_contact") + GAIT_KEYS
+SUMMARY_KEYS = ("success_rate", "mean_speed", "velocity_deviation_pct", "ankle_torque_per_cycle",
+                "hip_torque_per_cycle", "xcom_deviation_per_cycle", "contact_time") + GAIT_KEYS
 
 
 @functools.lru_cache(maxsize=1)
@@ -48,6 +75,18 @@ def actuator_limits() -> tuple[torch.Tensor, torch.Tensor]:
     model = mujoco.MjModel.from_xml_string(*biped.get_model_and_assets())
     r = torch.as_tensor(model.actuator_ctrlrange, dtype=torch.float32)
     return r[:, 0].clone(), r[:, 1].clone()
+
+
+@functools.lru_cache(maxsize=1)
+def body_weight() -> float:
+    """The biped's weight (N): total mass of ``biped.xml`` times g (the gait report's BW)."""
+    import mujoco
+
+    from suites import biped
+    from suites.readings import GRAVITY
+
+    model = mujoco.MjModel.from_xml_string(*biped.get_model_and_assets())
+    return float(model.body_subtreemass[0]) * GRAVITY
 
 
 @contextlib.contextmanager
@@ -164,8 +203,9 @@ def summarise(td: TensorDictBase, seed: int = 0, steps: int = 30, v_ref: float =
     s_w, fell = F.walking_steps(td), F.fell(td)
     t1 = F.table1(td, v_ref=v_ref, limits=limits)
     speed = F.mean_speed(td, first_step=5, last_step=steps)
-    flight, contact = F.flight_fraction(td), F.contact_time(td)
+    contact = F.contact_time(td)
     peak, scuff = F.end_peak_speed(td), F.end_swing_contact(td)
+    gait = F.gait_report(td, body_weight())
     success = (s_w >= steps) & ~fell
     episodes = []
     for i in range(td.batch_size[0]):
@@ -174,8 +214,9 @@ def summarise(td: TensorDictBase, seed: int = 0, steps: int = 30, v_ref: float =
             "mean_speed": _value(speed[i]),
             **{k: _value(t1[k][i]) for k in ("velocity_deviation_pct", "ankle_torque_per_cycle",
                                              "hip_torque_per_cycle", "xcom_deviation_per_cycle")},
-            "flight_fraction": _value(flight[i]), "contact_time": _value(contact[i]),
+            "contact_time": _value(contact[i]),
             "end_peak_speed": _value(peak[i]), "end_swing_contact": _value(scuff[i]),
+            **{k: _value(gait[k][i]) for k in GAIT_KEYS},
         })
     summary = {"success_rate": float(success.float().mean())}
     for k in SUMMARY_KEYS[1:]:
@@ -211,6 +252,36 @@ def format_table(result: dict) -> str:
     if s["falls"]:
         lines.append(f"falls {s['falls']}: peak speed in the last second {f(s['fall_end_peak_speed'], '.2f')} "
                      f"m/s, swing foot on the ground {f(s['fall_end_swing_contact'], '.3f')} s in the last 0.8 s")
+    return "\n".join(lines)
+
+
+def walk_violation(values: dict) -> float:
+    """How far a result (an episode row or a summary) is outside :data:`WALK_BOUNDS`: the sum of
+    each bound's excess over its scale (0 inside all bounds; a missing value costs 5)."""
+    cost = 0.0
+    for k, (lo, hi, scale) in WALK_BOUNDS.items():
+        v = values.get(k)
+        if v is None:
+            cost += 5.0
+            continue
+        cost += (max(0.0, lo - v) if lo is not None else 0.0) / scale
+        cost += (max(0.0, v - hi) if hi is not None else 0.0) / scale
+    return cost
+
+
+def is_walk(values: dict) -> bool:
+    """Whether a result lies inside every bound of :data:`WALK_BOUNDS`."""
+    return walk_violation(values) == 0.0
+
+
+def format_gait_report(summary: dict) -> str:
+    """The gait report of a :func:`summarise` summary beside the human reference (:data:`HUMAN_WALK`)."""
+    lines = [f"{'gait report (cyclic walking)':<32}{'measured':>10}{'human walk':>14}"]
+    for k in GAIT_KEYS:
+        v, (lo, hi) = summary[k], HUMAN_WALK[k]
+        unit = GAIT_UNITS.get(k, "")
+        human = f"{lo:g}" if lo == hi else f"{lo:g}-{hi:g}"
+        lines.append(f"{k:<32}{'-' if v is None else format(v, '.3f'):>10}{human:>14} {unit}".rstrip())
     return "\n".join(lines)
 
 

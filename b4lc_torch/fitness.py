@@ -54,6 +54,9 @@ __all__ = [
     "joint_torques", "heel_strikes", "gait_cycles", "cycle_bounds", "per_cycle_sum",
     "ankle_torque_per_cycle", "hip_torque_per_cycle", "xcom_deviation_per_cycle",
     "velocity_deviation_pct", "mean_speed", "table1", "normalised_cycle",
+    "LOAD_THRESHOLD", "DEBOUNCE", "KNEE_COLUMNS", "foot_down", "stance_runs", "swing_runs", "double_support_fraction",
+    "stance_fraction", "step_time", "step_length", "peak_grf_bw", "stance_knee_flexion",
+    "swing_knee_flexion", "pelvis_excursion", "gait_report",
 ]
 
 #: Reference walking speed of the paper (Sec. VI-A), m/s.
@@ -452,3 +455,181 @@ def normalised_cycle(td: TensorDictBase, key_fn: Callable[[TensorDictBase], torc
     pooled = ({"mean": allc.mean(0), "min": allc.min(0).values, "max": allc.max(0).values}
               if allc.shape[0] else {"mean": nan, "min": nan.clone(), "max": nan.clone()})
     return {"phase": p * 100.0, "cycles": cycles, **stats, "pooled": pooled}
+
+
+# -- gait report: is it a walk? ---------------------------------------------------------------
+# Ground-reaction and kinematic measures of human gait analysis, from the foot loads and joint
+# angles after each step, over cyclic walking only. A foot is *loaded* when its heel + toe
+# normal force reaches LOAD_THRESHOLD (the usual force-plate threshold of ~20 N, so that a toe
+# brushing the ground in swing is not a stance), debounced: a rigid foot chatters on the ground
+# for a few ms at touch-down and lift-off, so gaps and contacts shorter than DEBOUNCE are merged
+# into the surrounding stance or swing.
+
+#: Foot load (N) that counts as a foot on the ground in the gait report.
+LOAD_THRESHOLD = 20.0
+#: Contacts and gaps shorter than this (s) do not start or end a stance.
+DEBOUNCE = 0.03
+#: ``joint_pos`` columns of the left and right knee (``suites.readings.JOINTS``).
+KNEE_COLUMNS = (3, 9)
+
+
+def _gait_rows(td: TensorDictBase) -> torch.Tensor:
+    """``[B, T]`` valid rows of cyclic walking."""
+    return episode_mask(td) & cyclic_walking(td)
+
+
+def _runs(mask: torch.Tensor) -> list[tuple[int, int]]:
+    """``[start, end)`` of each run of True in a 1-D bool tensor."""
+    edges = torch.diff(mask.to(torch.int8), prepend=mask.new_zeros(1, dtype=torch.int8),
+                       append=mask.new_zeros(1, dtype=torch.int8))
+    starts, ends = torch.nonzero(edges == 1).flatten(), torch.nonzero(edges == -1).flatten()
+    return list(zip(starts.tolist(), ends.tolist()))
+
+
+def _debounce(mask: torch.Tensor, rows: int) -> torch.Tensor:
+    """A 1-D bool tensor with its interior False runs, then its True runs, shorter than ``rows``
+    flipped."""
+    out = mask.clone()
+    for s, e in _runs(~out):
+        if 0 < s and e < len(out) and e - s < rows:
+            out[s:e] = True
+    for s, e in _runs(out):
+        if e - s < rows:
+            out[s:e] = False
+    return out
+
+
+def foot_down(td: TensorDictBase, force: float = LOAD_THRESHOLD, debounce: float = DEBOUNCE) -> torch.Tensor:
+    """``[B, T, 2]`` bool: the foot is on the ground (load >= ``force`` N, debounced over
+    ``debounce`` s, see :data:`DEBOUNCE`)."""
+    loaded = _foot_load(td) >= force
+    rows = max(1, int(round(debounce / control_dt(td))))
+    return torch.stack([torch.stack([_debounce(loaded[b, :, leg], rows) for leg in range(2)], -1)
+                        for b in range(loaded.shape[0])])
+
+
+def stance_runs(td: TensorDictBase, force: float = LOAD_THRESHOLD) -> list[list[tuple[int, int, int]]]:
+    """Per robot the complete stances ``(start, end, leg)``: runs of rows ``[start, end)`` in which
+    the foot is loaded, bounded on both sides by unloaded rows of cyclic walking (a stance cut by
+    the start of cyclic walking or the episode end is incomplete and left out)."""
+    rows, loaded = _gait_rows(td), foot_down(td, force)
+    out = []
+    for b in range(rows.shape[0]):
+        stances = []
+        for leg in range(2):
+            for s, e in _runs(loaded[b, :, leg]):
+                if s > 0 and e < rows.shape[1] and rows[b, s - 1] and rows[b, e]:
+                    stances.append((s, e, leg))
+        out.append(sorted(stances))
+    return out
+
+
+def swing_runs(td: TensorDictBase, force: float = LOAD_THRESHOLD) -> list[list[tuple[int, int, int]]]:
+    """Per robot the complete swings ``(start, end, leg)``: the unloaded rows between two stances
+    of the same leg (:func:`stance_runs`)."""
+    out = []
+    for stances in stance_runs(td, force):
+        swings = []
+        for leg in range(2):
+            own = [(s, e) for s, e, l in stances if l == leg]
+            swings += [(e0, s1, leg) for (_, e0), (s1, _) in zip(own[:-1], own[1:])]
+        out.append(sorted(swings))
+    return out
+
+
+def _mean_over(values: list[list[float]]) -> torch.Tensor:
+    """``[B]`` mean of each robot's list (NaN for an empty one)."""
+    return torch.tensor([sum(v) / len(v) if v else float("nan") for v in values], dtype=torch.float32)
+
+
+def double_support_fraction(td: TensorDictBase, force: float = LOAD_THRESHOLD) -> torch.Tensor:
+    """``[B]`` share of cyclic walking with both feet loaded (human walking ≈ 0.2)."""
+    both = foot_down(td, force).all(-1)
+    return _masked_mean(both.to(torch.float32), _gait_rows(td))
+
+
+def stance_fraction(td: TensorDictBase, force: float = LOAD_THRESHOLD) -> torch.Tensor:
+    """``[B]`` loaded time / stride time per leg, the mean of both legs over cyclic walking
+    (human walking ≈ 0.6; a run < 0.5)."""
+    share = foot_down(td, force).to(torch.float32)
+    rows = _gait_rows(td)
+    return 0.5 * (_masked_mean(share[..., 0], rows) + _masked_mean(share[..., 1], rows))
+
+
+def step_time(td: TensorDictBase) -> torch.Tensor:
+    """``[B]`` mean time (s) between successive heel strikes of either leg in cyclic walking
+    (:func:`heel_strikes`)."""
+    hs = heel_strikes(td) & _gait_rows(td)[..., None]
+    dt = control_dt(td)
+    gaps = []
+    for b in range(hs.shape[0]):
+        rows = torch.nonzero(hs[b].any(-1)).flatten()
+        gaps.append((torch.diff(rows).to(torch.float32) * dt).tolist())
+    return _mean_over(gaps)
+
+
+def step_length(td: TensorDictBase) -> torch.Tensor:
+    """``[B]`` mean forward (world x) distance (m) from the trailing foot to the striking foot at
+    each heel strike of cyclic walking (sole centres, ``("next", "foot_pos")``)."""
+    hs = heel_strikes(td) & _gait_rows(td)[..., None]
+    feet_x = td.get(("next", "foot_pos"))[..., [0, 3]]
+    lengths = []
+    for b in range(hs.shape[0]):
+        rows, legs = torch.nonzero(hs[b], as_tuple=True)
+        lengths.append((feet_x[b, rows, legs] - feet_x[b, rows, 1 - legs]).tolist())
+    return _mean_over(lengths)
+
+
+def peak_grf_bw(td: TensorDictBase, body_weight: float, force: float = LOAD_THRESHOLD) -> torch.Tensor:
+    """``[B]`` mean over complete stances of the peak normal force under the stance foot, in body
+    weights (human walking: two peaks of ≈ 1.1-1.2; running ≈ 2.5-3)."""
+    load = _foot_load(td)
+    peaks = [[float(load[b, s:e, leg].max()) / body_weight for s, e, leg in stances]
+             for b, stances in enumerate(stance_runs(td, force))]
+    return _mean_over(peaks)
+
+
+def _knee(td: TensorDictBase) -> torch.Tensor:
+    return td.get(("next", "joint_pos"))[..., list(KNEE_COLUMNS)]
+
+
+def stance_knee_flexion(td: TensorDictBase, force: float = LOAD_THRESHOLD) -> torch.Tensor:
+    """``[B]`` mean over complete stances of the peak knee flexion (rad) in the first half of the
+    stance (the weight-acceptance knee flexion of human gait, ≈ 0.26-0.35 rad)."""
+    knee = _knee(td)
+    peaks = [[float(knee[b, s:s + max(1, (e - s) // 2), leg].max()) for s, e, leg in stances]
+             for b, stances in enumerate(stance_runs(td, force))]
+    return _mean_over(peaks)
+
+
+def swing_knee_flexion(td: TensorDictBase, force: float = LOAD_THRESHOLD) -> torch.Tensor:
+    """``[B]`` mean over complete swings of the peak knee flexion (rad) in swing (human ≈ 1.05-1.13)."""
+    knee = _knee(td)
+    peaks = [[float(knee[b, s:e, leg].max()) for s, e, leg in swings]
+             for b, swings in enumerate(swing_runs(td, force))]
+    return _mean_over(peaks)
+
+
+def pelvis_excursion(td: TensorDictBase) -> torch.Tensor:
+    """``[B]`` mean over the complete gait cycles of the left leg in cyclic walking of the pelvis's
+    vertical range (max - min height, m) within the cycle (human walking ≈ 0.04-0.05 m)."""
+    z = td.get(("next", "pelvis_pos"))[..., 2]
+    rows = _gait_rows(td)
+    ranges = [[float(z[b, s:e].max() - z[b, s:e].min()) for s, e, _ in cycles if rows[b, s:e].all()]
+              for b, cycles in enumerate(cycle_bounds(td, legs=(0,)))]
+    return _mean_over(ranges)
+
+
+def gait_report(td: TensorDictBase, body_weight: float) -> TensorDict:
+    """The gait-report measures ``[B]`` (see :data:`b4lc_torch.evaluation.GAIT_KEYS`)."""
+    return TensorDict({
+        "flight_fraction": flight_fraction(td),
+        "double_support_fraction": double_support_fraction(td),
+        "stance_fraction": stance_fraction(td),
+        "step_time": step_time(td),
+        "step_length": step_length(td),
+        "peak_grf_bw": peak_grf_bw(td, body_weight),
+        "stance_knee_flexion": stance_knee_flexion(td),
+        "swing_knee_flexion": swing_knee_flexion(td),
+        "pelvis_excursion": pelvis_excursion(td),
+    }, batch_size=td.batch_size[:1])

@@ -50,6 +50,7 @@ def main(cfg: DictConfig) -> None:
     kind = cfv or controller.config["cfv"]["kind"]
     print(f"{cfg.task}: {cfg.episodes} episodes, controller {name}, cfv {kind}")
     print(E.format_table(result))
+    print(E.format_gait_report(result["summary"]))
     out = dict(result)
     if cfg.baseline:
         base_name = preset_path(cfg.baseline)

@@ -7,12 +7,14 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "scripts" / "evaluate.py"
+GAIT_KEYS = {"flight_fraction", "double_support_fraction", "stance_fraction", "step_time", "step_length",
+             "peak_grf_bw", "stance_knee_flexion", "swing_knee_flexion", "pelvis_excursion"}
 EPISODE_KEYS = {"seed", "steps", "fell", "mean_speed", "velocity_deviation_pct",
-                "ankle_torque_per_cycle", "hip_torque_per_cycle", "xcom_deviation_per_cycle", "flight_fraction",
-                "contact_time", "end_peak_speed", "end_swing_contact"}
+                "ankle_torque_per_cycle", "hip_torque_per_cycle", "xcom_deviation_per_cycle",
+                "contact_time", "end_peak_speed", "end_swing_contact"} | GAIT_KEYS
 SUMMARY_KEYS = {"success_rate", "mean_speed", "velocity_deviation_pct", "ankle_torque_per_cycle",
-                "hip_torque_per_cycle", "xcom_deviation_per_cycle", "flight_fraction",
-                "contact_time", "falls", "fall_end_peak_speed", "fall_end_swing_contact"}
+                "hip_torque_per_cycle", "xcom_deviation_per_cycle",
+                "contact_time", "falls", "fall_end_peak_speed", "fall_end_swing_contact"} | GAIT_KEYS
 
 
 def run(tmp_path, *overrides):
@@ -41,7 +43,7 @@ def test_evaluate_writes_json(tmp_path):
     assert 0.0 <= result["summary"]["success_rate"] <= 1.0
     assert all(is_number_or_null(v) for v in result["summary"].values())
     assert result["summary"]["falls"] == sum(e["fell"] for e in result["episodes"])
-    assert "success rate" in proc.stdout
+    assert "success rate" in proc.stdout and "gait report" in proc.stdout
 
 
 def test_unknown_preset_is_a_one_line_error(tmp_path):
