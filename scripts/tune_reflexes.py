@@ -1,19 +1,25 @@
-"""Coarse PSO search over B4LC reflex gains (not the motor patterns), on flat ground.
+"""Batched PSO search over B4LC preset values (reflex gains, phase switches, motor patterns).
 
-    python scripts/tune_reflexes.py --particles 12 --seeds 2 --seconds 12 --iterations 40
+    python scripts/tune_reflexes.py --preset hand_tuned --particles 16 --seeds 2 --iterations 30
+    python scripts/tune_reflexes.py --preset hand_tuned --gait-weight 2 \\
+        --range knee.extend_after=0.05:0.3 phases.min_swing=0.2:0.45 --output outputs/tune/walk.yaml
 
-How the ``hand_tuned`` preset's reflex gains were searched (the motor patterns, the subject of
-the paper's PSO, stay as set by hand). Every robot of one batched env runs its own gains: B4LC
-accepts ``[B, 1]`` tensors for the preset values it reads in ``forward``. Each gain is searched
-within ±40 % (at least ±0.05) of the preset's value; a particle's fitness is the forward distance
-its robots walk in ``--seconds`` (capped at what walking at V_ref covers, so that running away
-does not pay), plus 10 for reaching 30 steps upright, averaged over ``--seeds`` noise seeds
-(fresh seeds each iteration). ``--cfv off`` searches gains for walking without the CFV reflex
-(the PSO protocol of the motor patterns). ``--flight-weight w`` subtracts ``w`` times the
-episode's flight fraction (cyclic walking with no foot down, :func:`b4lc_torch.fitness.
-flight_fraction`), to search towards a walk rather than a run; ``--speed-weight w`` subtracts
-``w`` times |mean speed over steps 5-30 - V_ref| (m/s; V_ref for a robot that never got there).
-Writes the best gains as JSON.
+How the reflex gains of the ``hand_tuned`` preset were searched (the paper's PSO of the motor
+patterns is ``scripts/train.py trainer=pso``). Every robot of one batched env runs its own values:
+B4LC accepts ``[B, 1]`` tensors for the preset values it reads per step, and motor-pattern
+parameters ``motor_patterns.params.<i>`` go in as per-robot ``("b4lc", "motor_params")``. Each
+value is searched within ``--range key=low:high`` or else within ±40 % (at least ±0.05) of the
+preset's value. A particle's fitness, averaged over ``--seeds`` robots on fresh seeds each
+iteration, is the forward distance walked in ``--seconds`` (capped at what walking at V_ref
+covers, so that running away does not pay) + 10 for 30 steps upright, minus
+
+* ``--gait-weight w`` times the episode's distance from a human-like walk
+  (:func:`b4lc_torch.evaluation.walk_violation` of its gait report: flight, double support,
+  stance share, step time, force peaks, knee angles, speed);
+* ``--flight-weight w`` times the flight fraction, ``--speed-weight w`` times |speed - V_ref|.
+
+``--task rough --max-height h`` searches on rough ground. Writes the best values as a complete
+preset YAML (``--output``, with the command in its header), or as JSON for a ``.json`` path.
 """
 from __future__ import annotations
 
@@ -25,12 +31,13 @@ import sys
 import time
 
 import torch
+from tqdm import tqdm
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from b4lc_torch import evaluation as E  # noqa: E402
 from b4lc_torch.control import B4LC, load_config  # noqa: E402
-from b4lc_torch.control.presets import make_cfv  # noqa: E402
-from b4lc_torch.evaluation import run_episodes  # noqa: E402
-from b4lc_torch.fitness import episode_mask, fell, flight_fraction, mean_speed, walking_steps  # noqa: E402
+from b4lc_torch.control.presets import make_cfv, write_preset  # noqa: E402
+from b4lc_torch.fitness import episode_mask, fell, walking_steps  # noqa: E402
 from b4lc_torch.optim import ParticleSwarm, make_inertia  # noqa: E402
 
 GAINS = [
@@ -41,36 +48,83 @@ GAINS = [
     "ankle.swing_foot_pitch", "cfv.kp", "cfv.ki", "foot_placement.c_d", "posture.kp_yaw",
     "posture.kd_yaw", "foot_placement.kp_yaw", "foot_placement.kd_yaw",
 ]
+MOTOR = "motor_patterns.params."
 
 
-def get(cfg: dict, key: str):
+def get(cfg: dict, key: str) -> float:
+    """The preset value of ``section.name`` or ``motor_patterns.params.<i>``."""
+    if key.startswith(MOTOR):
+        return float(cfg["motor_patterns"]["params"][int(key[len(MOTOR):])])
     section, name = key.split(".")
-    return cfg[section][name]
+    return float(cfg[section][name])
+
+
+def with_values(base: dict, names: list[str], values: torch.Tensor) -> tuple[dict, torch.Tensor | None]:
+    """``base`` with ``names`` set to the columns of ``values`` [B, G] (one row per robot), and
+    the per-robot motor-pattern parameters [B, 6] if any are searched."""
+    cfg = copy.deepcopy(base)
+    motor = None
+    for j, key in enumerate(names):
+        column = values[:, j].float()[:, None]
+        if key.startswith(MOTOR):
+            if motor is None:
+                motor = torch.tensor(base["motor_patterns"]["params"], dtype=torch.float32).repeat(len(values), 1)
+            motor[:, int(key[len(MOTOR):])] = column[:, 0]
+        else:
+            section, name = key.split(".")
+            cfg[section][name] = column
+    return cfg, motor
 
 
 def evaluate(base: dict, gains: torch.Tensor, seeds: int, seconds: float, seed: int,
              cfv: str | None = None, names: list[str] = GAINS, task: str = "walk",
              max_height: float | None = None, flight_weight: float = 0.0,
-             speed_weight: float = 0.0) -> torch.Tensor:
-    """Fitness of each row of ``gains`` [P, G] (the values of ``names``): mean over ``seeds``
-    robots of distance + success - ``flight_weight`` * flight fraction - ``speed_weight`` *
-    speed error."""
-    cfg = copy.deepcopy(base)
-    for j, key in enumerate(names):
-        section, name = key.split(".")
-        cfg[section][name] = gains[:, j].repeat_interleave(seeds).float()[:, None]
+             speed_weight: float = 0.0, gait_weight: float = 0.0) -> torch.Tensor:
+    """Fitness of each row of ``gains`` [P, G] (the values of ``names``): the mean over ``seeds``
+    robots of distance + success - the penalties (see the module docstring)."""
+    cfg, motor = with_values(base, names, gains.repeat_interleave(seeds, 0))
     policy = B4LC(cfg, make_cfv(cfg, cfv), compile=True)
-    td = run_episodes(policy, task, episodes=len(gains) * seeds, seed=seed, steps=30,
-                      time_limit=seconds, max_height=max_height)
+    inputs = None if motor is None else {("b4lc", "motor_params"): motor}
+    td = E.run_episodes(policy, task, episodes=len(gains) * seeds, seed=seed, steps=30,
+                        time_limit=seconds, max_height=max_height, inputs=inputs)
     mask = episode_mask(td)
     last = mask.long().cumsum(1).argmax(1)
     x = td["next", "com"][..., 0]
     distance = (x.gather(1, last[:, None])[:, 0] - x[:, 0]).clamp(max=policy.v_ref * (seconds - 1.0))
     success = ((walking_steps(td) >= 30) & ~fell(td)).float()
-    flight = flight_fraction(td).nan_to_num(1.0)  # no cyclic walking: as bad as all flight
-    speed_error = (mean_speed(td, first_step=5, last_step=30) - policy.v_ref).abs().nan_to_num(policy.v_ref)
-    fitness = distance + 10.0 * success - flight_weight * flight - speed_weight * speed_error
+    episodes = E.summarise(td, seed=seed, v_ref=policy.v_ref)["episodes"]
+    flight = torch.tensor([1.0 if e["flight_fraction"] is None else e["flight_fraction"] for e in episodes])
+    speed_error = torch.tensor([policy.v_ref if e["mean_speed"] is None else abs(e["mean_speed"] - policy.v_ref)
+                                for e in episodes])
+    gait = torch.tensor([E.walk_violation(e) for e in episodes]) if gait_weight else torch.zeros(len(episodes))
+    fitness = (distance + 10.0 * success - flight_weight * flight - speed_weight * speed_error
+               - gait_weight * gait)
     return fitness.view(len(gains), seeds).mean(1).double()
+
+
+def search_bounds(base: dict, names: list[str], ranges: dict[str, tuple[float, float]]):
+    """``(low, high)`` [G] of the search: ``ranges`` where given, else ±40 % (at least ±0.05)."""
+    x0 = torch.tensor([get(base, k) for k in names], dtype=torch.float64)
+    half = torch.maximum(0.4 * x0.abs(), torch.full_like(x0, 0.05))
+    low, high = x0 - half, x0 + half
+    for j, k in enumerate(names):
+        if k in ranges:
+            low[j], high[j] = ranges[k]
+    return low, high
+
+
+def parse_ranges(items: list[str]) -> dict[str, tuple[float, float]]:
+    ranges = {}
+    for item in items:
+        try:
+            key, span = item.split("=")
+            lo, hi = (float(v) for v in span.split(":"))
+        except ValueError:
+            raise SystemExit(f"error: --range {item!r}: expected section.key=low:high") from None
+        if not lo < hi:
+            raise SystemExit(f"error: --range {item!r}: low must be below high")
+        ranges[key] = (lo, hi)
+    return ranges
 
 
 def main() -> None:
@@ -82,29 +136,53 @@ def main() -> None:
     p.add_argument("--iterations", type=int, default=40)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--cfv", default=None, help="pi | off (default: the preset's cfv.kind)")
-    p.add_argument("--gains", nargs="+", default=GAINS, help="section.key values to search")
+    p.add_argument("--gains", nargs="+", default=None,
+                   help="section.key (or motor_patterns.params.<i>) values to search (default: "
+                        "the --range keys, else the reflex gains)")
+    p.add_argument("--range", nargs="+", default=[], metavar="KEY=LOW:HIGH", help="absolute search ranges")
     p.add_argument("--task", default="walk", choices=["walk", "rough"])
     p.add_argument("--max-height", type=float, default=None, help="rough only (m)")
     p.add_argument("--flight-weight", type=float, default=0.0, help="penalty per unit flight fraction")
     p.add_argument("--speed-weight", type=float, default=0.0, help="penalty per m/s of speed error")
-    p.add_argument("--output", default="outputs/tune_reflexes/best.json")
+    p.add_argument("--gait-weight", type=float, default=0.0, help="penalty per unit of walk_violation")
+    p.add_argument("--output", default="outputs/tune_reflexes/best.yaml")
     a = p.parse_args()
     base = load_config(a.preset)
-    x0 = torch.tensor([float(get(base, k)) for k in a.gains], dtype=torch.float64)
-    half = torch.maximum(0.4 * x0.abs(), torch.full_like(x0, 0.05))
-    pso = ParticleSwarm(x0 - half, x0 + half, n_particles=a.particles, seed=a.seed, vmax_fraction=0.2,
+    ranges = parse_ranges(a.range)
+    names = a.gains or list(ranges) or GAINS
+    for k in names:
+        try:
+            get(base, k)
+        except (KeyError, ValueError, IndexError):
+            raise SystemExit(f"error: {k!r} is not a value of preset {a.preset!r}") from None
+    low, high = search_bounds(base, names, ranges)
+    pso = ParticleSwarm(low, high, n_particles=a.particles, seed=a.seed, vmax_fraction=0.2,
                         inertia=make_inertia("linear", n_iterations=a.iterations, w_start=0.8, w_end=0.4))
     os.makedirs(os.path.dirname(a.output) or ".", exist_ok=True)
-    for it in range(a.iterations):
+    command = "python scripts/tune_reflexes.py " + " ".join(sys.argv[1:])
+    bar = tqdm(range(a.iterations), desc="tune_reflexes", unit="it")
+    for it in bar:
         t0 = time.time()
         fitness = evaluate(base, pso.ask(), a.seeds, a.seconds, seed=a.seed + 1000 * (it + 1), cfv=a.cfv,
-                           names=a.gains, task=a.task, max_height=a.max_height,
-                           flight_weight=a.flight_weight, speed_weight=a.speed_weight)
+                           names=names, task=a.task, max_height=a.max_height, flight_weight=a.flight_weight,
+                           speed_weight=a.speed_weight, gait_weight=a.gait_weight)
         pso.tell(fitness)
-        print(f"iteration {it}: best {float(pso.best_fitness):.2f}, this {float(fitness.max()):.2f} max "
-              f"/ {float(fitness.mean()):.2f} mean ({time.time() - t0:.0f} s)", flush=True)
-        with open(a.output, "w") as f:
-            json.dump(dict(zip(a.gains, pso.best_position.tolist())), f, indent=1)
+        bar.set_postfix(best=f"{float(pso.best_fitness):.2f}", max=f"{float(fitness.max()):.2f}",
+                        mean=f"{float(fitness.mean()):.2f}", s=f"{time.time() - t0:.0f}")
+        best = dict(zip(names, pso.best_position.tolist()))
+        if a.output.endswith(".json"):
+            with open(a.output, "w") as f:
+                json.dump(best, f, indent=1)
+        else:
+            cfg, _ = with_values(base, names, pso.best_position[None])
+            for k, v in best.items():
+                if k.startswith(MOTOR):
+                    cfg["motor_patterns"]["params"][int(k[len(MOTOR):])] = float(v)
+                else:
+                    section, name = k.split(".")
+                    cfg[section][name] = float(v)
+            write_preset(cfg, a.output, header=f"Searched from {a.preset}: {command}\n"
+                                                f"(best fitness {float(pso.best_fitness):.2f} after {it + 1} iterations)")
 
 
 if __name__ == "__main__":

@@ -1,6 +1,8 @@
 """Controller presets: YAML files under ``configs/controller`` (or any path), loaded into B4LC."""
 from __future__ import annotations
 
+import os
+import re
 from pathlib import Path
 
 import yaml
@@ -16,8 +18,8 @@ def preset_names() -> list[str]:
     return sorted(p.stem for p in PRESET_DIR.glob("*.yaml"))
 
 
-def load_config(preset: str | Path) -> dict:
-    """The parameter dict of a preset name (``"hand_tuned"``) or a YAML file path."""
+def preset_path(preset: str | Path) -> Path:
+    """The YAML file of a preset name (``"hand_tuned"``) or path: the one resolver of preset names."""
     path = Path(preset)
     if path.suffix not in (".yaml", ".yml"):
         path = PRESET_DIR / f"{preset}.yaml"
@@ -26,6 +28,12 @@ def load_config(preset: str | Path) -> dict:
                              f"available: {preset_names()} or a path to a .yaml file")
     if not path.is_file():
         raise FileNotFoundError(f"controller preset file not found: {path}")
+    return path
+
+
+def load_config(preset: str | Path) -> dict:
+    """The parameter dict of a preset name (``"hand_tuned"``) or a YAML file path."""
+    path = preset_path(preset)
     with open(path) as f:
         config = yaml.safe_load(f)
     if not isinstance(config, dict) or "motor_patterns" not in config:
@@ -53,3 +61,69 @@ def load_controller(preset: str | Path = "hand_tuned", cfv: str | None = None,
     ``compile`` runs it through ``torch.compile`` (see :class:`B4LC`)."""
     config = load_config(preset)
     return B4LC(config, cfv=make_cfv(config, cfv), compile=compile)
+
+
+def _format_value(value) -> str:
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(repr(float(v)) for v in value) + "]"
+    return repr(float(value)) if not isinstance(value, str) else repr(value)
+
+
+def write_preset(base: str | Path | dict, path: str | Path, values: dict | None = None, header: str = "") -> Path:
+    """Write a copy of the preset ``base`` (name, path, or a config dict) with ``values``
+    (``{"section.name": value}``, e.g. ``{"motor_patterns.params": [...]}``) replaced.
+
+    For a preset file the text (comments included) is kept and only the value of each replaced
+    line is rewritten; a dict is dumped with PyYAML. ``header`` lines go first as comments. The
+    written file is read back and checked against ``values``; the write is atomic.
+    """
+    values = dict(values or {})
+    if isinstance(base, dict):
+        config = {k: dict(v) if isinstance(v, dict) else v for k, v in base.items()}
+        for key, value in values.items():
+            section, name = key.split(".")
+            config[section][name] = value
+        out = yaml.safe_dump(config, sort_keys=False)
+        source = ""
+    else:
+        src = preset_path(base)
+        lines = src.read_text().splitlines(keepends=True)
+        for key, value in values.items():
+            section, name = key.split(".")
+            lines = _replace_line(lines, section, name, _format_value(value), src)
+        out = "".join(lines)
+        source = f"# base preset: {src.name}\n"
+    out = "".join(f"# {h}\n" for h in header.splitlines()) + source + out
+    check = yaml.safe_load(out)
+    for key, value in values.items():
+        section, name = key.split(".")
+        if yaml.safe_load(_format_value(value)) != check[section][name]:
+            raise RuntimeError(f"writing {path}: {key} did not round-trip")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(out)
+    os.replace(tmp, path)
+    return path
+
+
+def _replace_line(lines: list[str], section: str, name: str, value: str, src: Path) -> list[str]:
+    """``lines`` with the ``name:`` line of top-level ``section:`` set to ``value`` (its comment kept)."""
+    inside = False
+    for i, line in enumerate(lines):
+        if re.match(rf"^{re.escape(section)}:\s*(#.*)?$", line):
+            inside = True
+            continue
+        if inside and re.match(r"^\S", line):
+            break
+        m = re.match(rf"^(?P<indent>[ \t]+){re.escape(name)}:[ \t]*(?P<value>\[[^\]]*\]|[^#\n]*?)"
+                     rf"(?P<rest>[ \t]*#.*)?$", line.rstrip("\n")) if inside else None
+        if m:
+            new = f"{m['indent']}{name}: {value}"
+            if m["rest"]:
+                column = len(line.rstrip("\n")) - len(m["rest"].lstrip())  # keep the comment's column
+                new += " " * max(1, column - len(new)) + m["rest"].lstrip()
+            lines = list(lines)
+            lines[i] = new + "\n"
+            return lines
+    raise ValueError(f"{src}: no {section}.{name} to replace")

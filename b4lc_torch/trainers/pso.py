@@ -30,7 +30,6 @@ from __future__ import annotations
 import functools
 import logging
 import math
-import re
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -38,13 +37,12 @@ from pathlib import Path
 from typing import Any
 
 import torch
-import yaml
 from tensordict import TensorDict
 
 from b4lc_torch.checkpoints import save_checkpoint
 from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control.motor_patterns import PARAM_NAMES
-from b4lc_torch.control.presets import PRESET_DIR, load_config
+from b4lc_torch.control.presets import PRESET_DIR, load_config, write_preset
 from b4lc_torch.evaluation import rollout_batch
 from b4lc_torch.optim.pso import PAPER_BOUNDS, ParticleSwarm, SwitchInertia
 from b4lc_torch.trainers.base import (
@@ -65,7 +63,7 @@ from b4lc_torch.workers import RobotWorkers, default_threads
 log = logging.getLogger("b4lc_torch.train")
 
 __all__ = ["PSO_KEYS", "PSOSettings", "MotorPatternProblem", "PSOTrainer", "episode_seed",
-           "resolve_preset", "write_preset", "run_pso"]
+           "resolve_preset", "run_pso"]
 
 PSO_KEYS = ("name", "n_particles", "iterations", "switch_iteration", "w_global", "w_local", "c1",
             "c2", "vmax_fraction", "bound_handling", "k1", "k2", "k3", "k4", "k5", "v_ref", "bounds",
@@ -422,9 +420,10 @@ class PSOTrainer:
             header += (f"\nfinal validation: candidate {validation['candidate']}, mean fitness "
                        f"{validation['mean_fitness']:.6g} (global best {validation['global_best_mean_fitness']:.6g})")
         preset = self.run_dir / "optimized.yaml"
-        write_preset(self.settings.base_controller, best.tolist(), preset, header=header)
+        values = {"motor_patterns.params": best.tolist()}
+        write_preset(self.settings.base_controller, preset, values, header=header)
         if self.settings.export_preset:
-            write_preset(self.settings.base_controller, best.tolist(), Path(self.settings.export_preset),
+            write_preset(self.settings.base_controller, Path(self.settings.export_preset), values,
                          header=f"exported from {preset}")
             log.info("exported the optimized preset to %s", self.settings.export_preset)
         fig = plot_pso(self.logger.path("pso"), self.run_dir / "fig6_pso.png")
@@ -434,54 +433,6 @@ class PSOTrainer:
         return {"best_position": best, "best_fitness": self.searcher.best_fitness, "preset": preset,
                 "validation": validation,
                 "figure": fig, "checkpoint": self.checkpoint_path, "csv": self.logger.path("pso")}
-
-
-# ---------------------------------------------------------------------------- preset
-_PARAMS_LINE = re.compile(r"^(?P<indent>[ \t]+)params:[ \t]*\[[^\]]*\]")
-
-
-def write_preset(base: str | Path, params: list[float], path: Path, header: str = "") -> Path:
-    """Write a copy of the base preset with ``motor_patterns.params`` replaced by ``params``.
-
-    The base file's text (comments included) is kept and only the ``params:`` line of the
-    ``motor_patterns`` section is rewritten; if that line cannot be found the preset is dumped
-    with PyYAML. The written file is read back and checked. Written atomically.
-    """
-    import os
-
-    if len(params) != 6:
-        raise ValueError(f"expected 6 motor-pattern parameters, got {len(params)}")
-    src = Path(base) if Path(base).suffix in (".yaml", ".yml") else PRESET_DIR / f"{base}.yaml"
-    text = src.read_text()
-    values = ", ".join(repr(float(v)) for v in params)
-    lines, in_mp, done = text.splitlines(keepends=True), False, False
-    for i, line in enumerate(lines):
-        if re.match(r"^motor_patterns:\s*(#.*)?$", line):
-            in_mp = True
-            continue
-        if in_mp and re.match(r"^\S", line):
-            in_mp = False
-        m = _PARAMS_LINE.match(line) if in_mp else None
-        if m and not done:
-            rest = line[m.end():]
-            lines[i] = f"{m['indent']}params: [{values}]{rest if rest.strip() else chr(10)}"
-            done = True
-    if done:
-        out = "".join(lines)
-    else:
-        config = yaml.safe_load(text)
-        config["motor_patterns"]["params"] = [float(v) for v in params]
-        out = yaml.safe_dump(config, sort_keys=False)
-    if header:
-        out = "".join(f"# {h}\n" for h in header.splitlines()) + f"# base preset: {src}\n" + out
-    check = yaml.safe_load(out)
-    if [float(v) for v in check["motor_patterns"]["params"]] != [float(v) for v in params]:
-        raise RuntimeError(f"writing {path}: motor_patterns.params did not round-trip")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(out)
-    os.replace(tmp, path)
-    return path
 
 
 def run_pso(cfg: Any) -> dict[str, Any]:
