@@ -1,10 +1,14 @@
 """Command-line helpers shared by the Hydra entry scripts."""
 from __future__ import annotations
 
+from pathlib import Path
+
 from hydra.utils import to_absolute_path
 
-# configs/controller/ is a Hydra config group, so Hydra rejects a plain ``controller=X`` override
-# ("No match in the defaults list"); scripts rename it to this key before Hydra parses argv.
+from b4lc_torch.control.presets import PRESET_SUFFIXES
+
+# The preset named on the command line goes to its own key, so ``controller=X``, ``+controller=X``
+# and ``++controller=X`` all work (Hydra refuses ``+`` on a key the config already has).
 CLI_KEY = "cli_controller"
 
 
@@ -24,9 +28,10 @@ def preset_argument(cfg) -> str:
 
 
 def preset_path(name) -> str:
-    """A preset name as is; a YAML path made absolute relative to the launch directory."""
+    """A preset name as is; a YAML path made absolute relative to the launch directory. Both are
+    resolved by :func:`b4lc_torch.control.presets.preset_path` when loaded."""
     name = str(name)
-    return to_absolute_path(name) if name.endswith((".yaml", ".yml")) else name
+    return to_absolute_path(name) if Path(name).suffix in PRESET_SUFFIXES else name
 
 
 def cfv_argument(cfg, default: str | None = None) -> str | None:

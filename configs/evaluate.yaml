@@ -2,7 +2,7 @@
 task: walk              # walk | rough
 episodes: 10            # robots in one batched env; episode i is seeded seed + i
 seed: 0
-controller: hand_tuned  # preset name (configs/controller/*.yaml) or a path to a preset YAML
+controller: hand_tuned  # preset name (b4lc_torch/presets/*.yaml) or a path to a preset YAML
 cfv: null               # pi | off | <learned CFV checkpoint .pt>; null: on rough the shipped
                         # checkpoints/cfv_rough.pt (if present), else the preset's cfv.kind
 checkpoint: null        # learned CFV checkpoint (.pt, e.g. an EM-RL run's checkpoint.pt); same as cfv=<path>

@@ -2,7 +2,7 @@
 task: walk              # walk | rough
 episodes: 4             # robots in one batched env; episode i is seeded seed + i
 seed: 0
-controller: hand_tuned  # preset name (configs/controller/*.yaml) or a path to a preset YAML
+controller: hand_tuned  # preset name (b4lc_torch/presets/*.yaml) or a path to a preset YAML
 compare: null           # optional second preset (e.g. optimized) drawn next to it in Fig. 8
 cfv: null               # pi | off | <learned CFV checkpoint .pt>; null: the preset's cfv.kind
 checkpoint: null        # learned CFV checkpoint (.pt); same as cfv=<path>

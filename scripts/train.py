@@ -4,7 +4,7 @@
     python scripts/train.py trainer=emrl                      # configs/trainer/emrl.yaml
     python scripts/train.py trainer=pso seed=1 trainer.iterations=50 run_dir=outputs/pso_try
     python scripts/train.py trainer=pso resume=true           # continue <run_dir>/checkpoint.pt
-    python scripts/train.py trainer=pso trainer.export_preset=configs/controller/optimized.yaml
+    python scripts/train.py trainer=pso trainer.export_preset=b4lc_torch/presets/optimized.yaml
 
 Writes to ``run_dir`` (default ``outputs/<trainer>/seed<seed>``): CSV logs, ``checkpoint.pt``
 (every iteration, atomic), TorchRL logger files under ``logs/``, the figure (Fig. 6 / Fig. 7),

@@ -39,7 +39,7 @@ UNITS = ("leg_propel", "active_hip_swing", "lock_hip", "cfv", "initiation_push",
 
 
 class B4LC(TensorDictModuleBase):
-    """The B4LC policy. ``config`` is a preset (see ``configs/controller/hand_tuned.yaml``).
+    """The B4LC policy. ``config`` is a preset (see ``b4lc_torch/presets/hand_tuned.yaml``).
 
     Reads the env observations ``OBS_KEYS`` and the state ``("b4lc", *STATE)``; writes
     ``"action"`` (joint torques), the next state, and diagnostics under ``"b4lc"``:

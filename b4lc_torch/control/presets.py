@@ -1,4 +1,5 @@
-"""Controller presets: YAML files under ``configs/controller`` (or any path), loaded into B4LC."""
+"""Controller presets: YAML files shipped in ``b4lc_torch/presets`` (package data) or any path,
+loaded into B4LC."""
 from __future__ import annotations
 
 import os
@@ -11,7 +12,8 @@ from b4lc_torch.control.controller import B4LC
 from b4lc_torch.checkpoints import load_cfv_checkpoint
 from b4lc_torch.control.reflexes import PICFV
 
-PRESET_DIR = Path(__file__).resolve().parents[2] / "configs" / "controller"
+PRESET_DIR = Path(__file__).resolve().parents[1] / "presets"
+PRESET_SUFFIXES = (".yaml", ".yml")
 
 
 def preset_names() -> list[str]:
@@ -21,7 +23,7 @@ def preset_names() -> list[str]:
 def preset_path(preset: str | Path) -> Path:
     """The YAML file of a preset name (``"hand_tuned"``) or path: the one resolver of preset names."""
     path = Path(preset)
-    if path.suffix not in (".yaml", ".yml"):
+    if path.suffix not in PRESET_SUFFIXES:
         path = PRESET_DIR / f"{preset}.yaml"
         if not path.is_file():
             raise ValueError(f"unknown controller preset {str(preset)!r}; "

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from b4lc_torch.checkpoints import load_checkpoint, to_plain
-from b4lc_torch.control.presets import PRESET_DIR
+from b4lc_torch.control.presets import PRESET_SUFFIXES, preset_path
 
 log = logging.getLogger("b4lc_torch.train")
 
@@ -180,16 +180,12 @@ def episode_seed(seed: int, index: int, batch: int, stream: int = 0) -> int:
 
 
 def resolve_preset(name: str, key: str = "trainer.base_controller") -> str | Path:
-    """A preset name (``configs/controller/<name>.yaml``) or a YAML path, checked to exist."""
-    p = Path(name)
-    if p.suffix in (".yaml", ".yml"):
-        if not p.is_file():
-            raise ConfigError(f"{key}: preset file not found: {p}")
-        return p
-    if not (PRESET_DIR / f"{name}.yaml").is_file():
-        raise ConfigError(f"{key}: unknown controller preset {name!r} "
-                          f"(no {PRESET_DIR / (name + '.yaml')})")
-    return name
+    """A preset name (``b4lc_torch/presets/<name>.yaml``) or a YAML path, checked to exist."""
+    try:
+        preset_path(name)
+    except (ValueError, FileNotFoundError) as e:
+        raise ConfigError(f"{key}: {e}") from None
+    return Path(name) if Path(name).suffix in PRESET_SUFFIXES else name
 
 
 # ------------------------------------------------------------------------------ logging

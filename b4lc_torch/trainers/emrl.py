@@ -40,7 +40,7 @@ from tensordict import TensorDict
 
 from b4lc_torch.checkpoints import CFVSlot, cfv_layout, load_cfv_checkpoint, save_checkpoint
 from b4lc_torch.control.controller import B4LC
-from b4lc_torch.control.presets import PRESET_DIR, load_config
+from b4lc_torch.control.presets import load_config, preset_names
 from b4lc_torch.evaluation import rollout_batch
 from b4lc_torch.modules.cfv import CFVNetwork, RBFBasis
 from b4lc_torch.objectives.emrl import EMRLLoss
@@ -85,12 +85,11 @@ TRAIN_STREAM, EVAL_STREAM = 1, 2
 
 
 def resolve_base_controller(name: str) -> str | Path:
-    """``optimized`` falls back to ``hand_tuned`` (with a log line) when
-    ``configs/controller/optimized.yaml`` does not exist yet (no PSO result exported)."""
-    if name == "optimized" and not (PRESET_DIR / "optimized.yaml").is_file():
-        log.info("base controller: %s not found (export a PSO result with "
-                 "trainer.export_preset=configs/controller/optimized.yaml); falling back to hand_tuned",
-                 PRESET_DIR / "optimized.yaml")
+    """``optimized`` falls back to ``hand_tuned`` (with a log line) when that preset does not
+    exist (no PSO result exported to ``b4lc_torch/presets/optimized.yaml``)."""
+    if name == "optimized" and name not in preset_names():
+        log.info("base controller: no optimized preset (export a PSO result with "
+                 "trainer.export_preset=b4lc_torch/presets/optimized.yaml); falling back to hand_tuned")
         name = "hand_tuned"
     return resolve_preset(name)
 

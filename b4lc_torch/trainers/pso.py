@@ -42,7 +42,7 @@ from tensordict import TensorDict
 from b4lc_torch.checkpoints import save_checkpoint
 from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control.motor_patterns import PARAM_NAMES
-from b4lc_torch.control.presets import PRESET_DIR, load_config, write_preset
+from b4lc_torch.control.presets import load_config, write_preset
 from b4lc_torch.evaluation import rollout_batch
 from b4lc_torch.optim.pso import PAPER_BOUNDS, ParticleSwarm, SwitchInertia
 from b4lc_torch.trainers.base import (

@@ -28,7 +28,7 @@ max_height: 0.06           # m, training ground (6 cm: more falls, a clearer sig
 density: 1.2               # structures per m² of the training ground (the rough task's default)
 steps: 30                  # walking steps that end an episode (or a fall)
 time_limit: 25.0           # s, safety net
-base_controller: optimized # falls back to hand_tuned (log line) while configs/controller/optimized.yaml is missing
+base_controller: optimized # falls back to hand_tuned (log line) while b4lc_torch/presets/optimized.yaml is missing
 eval_every: 10             # evaluate the mean policy every N updates (0: never)
 eval_episodes: 8           # robots per evaluation
 plot_group: 8              # Fig. 7: episodes per point (null: one point per update; with K=1 try 10)

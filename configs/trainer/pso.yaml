@@ -35,8 +35,8 @@ reevaluate_best: 0         # further episodes of the global best per iteration, 
 final_validation: 0        # at the end, V more runs of every personal best and of the global best; the
                            #   preset gets the best mean (0: the global best, as the paper)
 time_limit: 20.0           # s, safety net for a robot that neither falls nor walks
-base_controller: hand_tuned   # preset name (configs/controller/<name>.yaml) or a .yaml path
-export_preset: null        # also write the result here, e.g. configs/controller/optimized.yaml (used by trainer=emrl)
+base_controller: hand_tuned   # preset name (b4lc_torch/presets/<name>.yaml) or a .yaml path
+export_preset: null        # also write the result here, e.g. b4lc_torch/presets/optimized.yaml (used by trainer=emrl)
 num_threads: null          # env stepping threads (null: all cores, shared out among the workers)
 workers: 2                 # processes the robots are split over (1: this process); 2 on 2 cores:
                            #   one's control step overlaps the other's physics, ~20 % faster

@@ -4,7 +4,7 @@
 # reference step_duration 0.21 s); the final validation picked personal best 7 (mean fitness 16.53
 # over 10 fresh episodes; the global best: 11.18). Every other value is hand_tuned's, except the cfv
 # section: PI gains searched for this gait on 4 cm rough ground, the PI baseline of the EM-RL
-# comparison: scripts/tune_reflexes.py --preset configs/controller/optimized.yaml --cfv pi --gains
+# comparison: scripts/tune_reflexes.py --preset optimized --cfv pi --gains
 # cfv.kp cfv.ki cfv.max_torque --task rough --max-height 0.04 --particles 12 --seeds 2 --seconds 15
 # --iterations 10 (4 min 21 s), from the previous optimized preset's kp 15.9, ki 5.12, max 29.4.
 # Units: s, rad, N, N m, m/s.
