@@ -1,8 +1,10 @@
 """Command-line helpers shared by the Hydra entry scripts."""
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
+from hydra.core.hydra_config import HydraConfig
 from hydra.utils import to_absolute_path
 
 from b4lc_torch.control.presets import PRESET_SUFFIXES
@@ -19,6 +21,46 @@ def route_controller_override(argv: list[str]) -> list[str]:
         key, eq, value = a.partition("=")
         out.append(f"++{CLI_KEY}={value}" if eq and key.lstrip("+") == "controller" else a)
     return out
+
+
+def remove_run_dir_on_error(task):
+    """Wrap a Hydra task function (under ``@hydra.main``) so that a run that fails, by an
+    exception or a non-zero ``sys.exit``, leaves no run folder (``hydra.run.dir``) behind."""
+    @functools.wraps(task)  # Hydra unwraps it to find the script's config_path
+    def wrapped(cfg):
+        try:
+            return task(cfg)
+        except SystemExit as e:
+            if e.code not in (None, 0):
+                _remove_run_dir()
+            raise
+        except BaseException:
+            _remove_run_dir()
+            raise
+    return wrapped
+
+
+def _remove_run_dir() -> None:
+    """Remove what Hydra wrote for this run (the ``.hydra/`` record and the job log), then each
+    folder that this emptied, up to the launch directory (``outputs/evaluate/<time>``, then
+    ``outputs/evaluate``, ...): a reused folder keeps anything else in it."""
+    hydra = HydraConfig.get()
+    run_dir = Path(hydra.runtime.output_dir)
+    record = run_dir / hydra.output_subdir if hydra.output_subdir is not None else run_dir
+    written = [record / n for n in ("config.yaml", "hydra.yaml", "overrides.yaml")]
+    for f in [run_dir / f"{hydra.job.name}.log", *written]:
+        f.unlink(missing_ok=True)
+    launch = Path(hydra.runtime.cwd).resolve()
+    folders = [record, run_dir]
+    if run_dir.resolve().is_relative_to(launch):
+        folders += [d for d in run_dir.resolve().parents if d.is_relative_to(launch) and d != launch]
+    for d in folders:
+        try:
+            d.rmdir()
+        except FileNotFoundError:  # the record was the run folder itself (hydra.output_subdir=null)
+            continue
+        except OSError:  # not empty: keep it and its parents
+            break
 
 
 def preset_argument(cfg) -> str:

@@ -14,10 +14,12 @@ from hydra.utils import to_absolute_path
 from omegaconf import DictConfig
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
-from b4lc_torch.cli import cfv_argument, preset_argument, route_controller_override  # noqa: E402
+from b4lc_torch.cli import (  # noqa: E402
+    cfv_argument, preset_argument, remove_run_dir_on_error, route_controller_override)
 
 
 @hydra.main(config_path="../configs", config_name="render", version_base=None)
+@remove_run_dir_on_error
 def main(cfg: DictConfig) -> None:
     from b4lc_torch.control.presets import load_controller
     from b4lc_torch.render import frame_strip, render_episode, save_video

@@ -13,7 +13,6 @@ before any simulation with ``config error: <key>: ...`` (exit status 2).
 """
 from __future__ import annotations
 
-import logging
 import sys
 from pathlib import Path
 
@@ -21,8 +20,6 @@ import hydra
 from omegaconf import DictConfig
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-log = logging.getLogger("b4lc_torch.train")
 
 
 @hydra.main(config_path="../configs", config_name="train", version_base=None)
@@ -33,7 +30,6 @@ def main(cfg: DictConfig) -> None:
     try:
         trainer = make_trainer(cfg)
     except (ConfigError, CheckpointError) as err:
-        log.error("config error: %s", err)
         print(f"config error: {err}", file=sys.stderr)
         sys.exit(2)
     summary = trainer.train()

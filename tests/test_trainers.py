@@ -328,10 +328,15 @@ def test_train_cli_end_to_end(tmp_path):
         assert (run_dir / name).is_file(), name
     assert torch.load(run_dir / "checkpoint.pt")["config"]["trainer"]["n_particles"] == 2
     assert yaml.safe_load((run_dir / "optimized.yaml").read_text())["motor_patterns"]["params"]
-    bad = subprocess.run([*cmd[:-3], "trainer.n_particles=1", f"run_dir={tmp_path / 'bad'}"],
+
+
+def test_train_cli_config_error_is_printed_once(tmp_path):
+    bad = subprocess.run([sys.executable, str(ROOT / "scripts" / "train.py"), "trainer=pso",
+                          "trainer.n_particles=1", f"run_dir={tmp_path / 'bad'}"],
                          cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2
     assert "config error: trainer.n_particles" in bad.stderr
+    assert (bad.stdout + bad.stderr).count("trainer.n_particles") == 1, bad.stdout + bad.stderr
 
 
 def test_default_configs_match_paper(tmp_path, no_simulation):

@@ -1,0 +1,49 @@
+"""``b4lc_torch.cli.remove_run_dir_on_error``: a failed Hydra run leaves no run folder behind."""
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+TASK = f"""
+import sys
+sys.path.insert(0, {str(ROOT)!r})
+import hydra
+from b4lc_torch.cli import remove_run_dir_on_error
+
+@hydra.main(config_path=None, version_base=None)
+@remove_run_dir_on_error
+def main(cfg):
+    if cfg.fail == "exit":
+        sys.exit(2)
+    if cfg.fail == "raise":
+        raise RuntimeError("boom")
+
+main()
+"""
+
+
+def run_task(tmp_path, run_dir, fail):
+    script = tmp_path / "task.py"
+    script.write_text(TASK)
+    return subprocess.run([sys.executable, str(script), f"hydra.run.dir={run_dir}", f"+fail={fail}"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=120)
+
+
+def test_failed_run_leaves_no_run_dir(tmp_path):
+    assert run_task(tmp_path, tmp_path / "ok", "none").returncode == 0
+    assert (tmp_path / "ok" / ".hydra" / "config.yaml").is_file()  # a successful run keeps its record
+    assert run_task(tmp_path, tmp_path / "exit", "exit").returncode == 2
+    assert run_task(tmp_path, tmp_path / "raise", "raise").returncode != 0
+    assert not (tmp_path / "exit").exists() and not (tmp_path / "raise").exists()
+    assert run_task(tmp_path, "runs/a/b", "exit").returncode == 2  # relative: its new parents go too
+    assert (tmp_path / "ok").is_dir() and not (tmp_path / "runs").exists()
+
+
+def test_failed_run_in_a_reused_folder_keeps_other_files(tmp_path):
+    kept = tmp_path / "reused" / "result.json"
+    kept.parent.mkdir()
+    kept.write_text("{}")
+    assert run_task(tmp_path, kept.parent, "exit").returncode == 2
+    assert sorted(p.name for p in kept.parent.iterdir()) == ["result.json"]
+
