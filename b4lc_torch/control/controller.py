@@ -34,6 +34,47 @@ STATE = {
 }
 OBS_KEYS = ("joint_pos", "joint_vel", "pelvis_rpy", "pelvis_angvel", "com", "com_vel", "xcom",
             "foot_pos", "foot_vel", "foot_force")
+#: The keys of a preset, per section: required, and optional ones (``None`` switches them off).
+PRESET_KEYS = {
+    None: ("control_timestep", "v_ref", "contact_force", "modes", "phases", "motor_patterns", "posture",
+           "foot_placement", "knee", "ankle", "cfv", "xcom", "holds"),
+    "modes": ("standing_time", "shift_time", "first_swing_leg"),
+    "phases": ("propel_angle", "max_propulsion", "min_swing", "lock_margin", "landing_offset", "max_swing"),
+    "motor_patterns": ("params", "lp_duration", "ahs_duration", "lp_max_torque", "ahs_max_torque"),
+    "posture": ("pitch_ref", "kp_pitch", "kd_pitch", "kp_roll", "kd_roll", "kp_yaw", "kd_yaw"),
+    "foot_placement": ("theta0", "start_theta0", "ramp_time", "c_d", "c_v", "kp", "kd", "clearance_angle",
+                       "kp_swing", "kd_swing", "lat_offset", "lat_c_v", "kp_lat", "kd_lat", "kp_yaw", "kd_yaw"),
+    "knee": ("acceptance_angle", "stance_angle", "kp_stance", "kd_stance", "propel_angle", "kp_propel",
+             "swing_angle", "kp_swing", "kd_swing", "extend_after", "extend_ramp", "landing_angle",
+             "kp_extend", "kd_extend"),
+    "ankle": ("swing_foot_pitch", "kp_swing", "kd_swing", "kp_stance", "kd_stance", "kp_roll", "kd_roll",
+              "standing_gain", "lateral_gain", "standing_offset", "initiation_lean", "weight_shift",
+              "initiation_torque"),
+    "cfv": ("kind", "kp", "ki", "max_torque", "update_period"),
+    "xcom": ("step_duration",),
+    "holds": ("posture", "kp_abdomen", "kd_abdomen", "kp_arm", "kd_arm"),
+}
+OPTIONAL_KEYS = {"knee": ("extend_thigh",)}
+
+
+def check_preset(config: dict) -> None:
+    """Raise ``ValueError`` naming the first missing or unknown key of a preset (e.g. a typo)."""
+    if not isinstance(config, dict):
+        raise ValueError(f"controller preset: expected a mapping, got {type(config).__name__}")
+    for section, keys in PRESET_KEYS.items():
+        values = config if section is None else config.get(section)
+        where = "" if section is None else f"{section}."
+        if not isinstance(values, dict):
+            raise ValueError(f"controller preset: section {section!r} must be a mapping")
+        allowed = set(keys) | set(OPTIONAL_KEYS.get(section, ()))
+        for k in keys:
+            if k not in values:
+                raise ValueError(f"controller preset: missing key {where}{k}")
+        for k in values:
+            if k not in allowed:
+                raise ValueError(f"controller preset: unknown key {where}{k} (known: {', '.join(sorted(allowed))})")
+
+
 UNITS = ("leg_propel", "active_hip_swing", "lock_hip", "cfv", "initiation_push", "posture",
          "foot_placement", "knee", "ankle", "holds")
 
@@ -62,6 +103,7 @@ class B4LC(TensorDictModuleBase):
 
     def __init__(self, config: dict, cfv: nn.Module | None = None, compile: bool = False):
         super().__init__()
+        check_preset(config)
         self.config = config
         self.dt = float(config["control_timestep"])
         self.v_ref = float(config["v_ref"])
@@ -172,21 +214,11 @@ class B4LC(TensorDictModuleBase):
         tau_lp, tau_ahs = self.motor_patterns(t_lp, t_ahs, params)
 
         # -- reflexes (feedback) --------------------------------------------------------------
-        # Lock Hip and lateral foot placement of the swing leg.
-        tau_lh = torch.where(hs, R.lock_hip(swing_target, thigh, thigh_rate, fp["kp"], fp["kd"]),
-                             torch.zeros_like(thigh))
-        # Leg swing: Active Hip Swing drives the thigh, a soft pull towards the target guides it.
-        # Its target flexes the thigh at least to ``clearance_angle`` (foot clearance at any speed);
-        # Lock Hip then retracts the leg to the placement target before landing.
-        clearance = torch.minimum(swing_target, swing_target.new_tensor(-fp["clearance_angle"]))
-        guide = R.pd(fp["kp_swing"], fp["kd_swing"], clearance - thigh, thigh_rate)
-        swing_hip_y = torch.where(ls, tau_ahs + guide, tau_lh)
-        swing_hip_y = torch.where(swing, swing_hip_y, torch.zeros_like(thigh))
-        # Lateral foot placement in task space: the swing foot goes to XcoM + side * lat_offset.
-        foot_target_l = xcom_l[:, None] + self.side * fp["lat_offset"] + fp["lat_c_v"] * vel_l[:, None]
+        # Swing leg: Active Hip Swing, guidance and Lock Hip (sagittal), foot placement (lateral).
+        swing_hip_y, tau_lh = R.swing_hip(ls, hs, tau_ahs, swing_target, thigh, thigh_rate, fp)
         foot_vel_l = heading(td.get("foot_vel").view(B, 2, 3))[1]
-        swing_hip_x = torch.where(swing, R.pd(fp["kp_lat"], fp["kd_lat"], foot_target_l - feet_l,
-                                              foot_vel_l), torch.zeros_like(thigh))
+        swing_hip_x = R.lateral_foot_placement(swing, xcom_l[:, None], self.side, vel_l[:, None], feet_l,
+                                               foot_vel_l, fp)
         swing_hip_z = torch.where(swing | pr, R.pd(fp["kp_yaw"], fp["kd_yaw"], -leg_q[..., HIP_Z],
                                                    leg_qd[..., HIP_Z]), torch.zeros_like(thigh))
         # Trunk posture through the supporting hips, cancelling the other hips' reaction torques.
@@ -196,44 +228,23 @@ class B4LC(TensorDictModuleBase):
         posture = weight[..., None] * (trunk[:, None, :] - (free * (1 - support)[..., None]).sum(1, keepdim=True))
         hips = posture + free                                                              # [B, 2, 3]
 
-        # Knee: stance locking, propulsion release, swing flexion then extension before landing.
-        kn = c["knee"]
-        # Leg swing flexes the knee for foot clearance, then ramps it out to the landing angle
-        # (extension must be done by the time the thigh reaches its target, or the foot lands
-        # under the body); heel strike holds it there.
-        ramp = ((leg_clock - kn["extend_after"]) / kn["extend_ramp"]).clamp(0, 1)
-        swing_knee = kn["swing_angle"] + (kn["landing_angle"] - kn["swing_angle"]) * torch.where(ls, ramp, 1.0)
-        stance_knee = torch.where(wa, kn["acceptance_angle"], kn["stance_angle"])
-        knee_target = torch.where(swing, swing_knee, torch.where(pr, kn["propel_angle"], stance_knee))
-        kp_knee = torch.where(ls, kn["kp_swing"], torch.where(hs, kn["kp_extend"], torch.where(
-            pr, kn["kp_propel"], kn["kp_stance"])))
-        kd_knee = torch.where(ls, kn["kd_swing"], torch.where(hs, kn["kd_extend"], kn["kd_stance"]))
-        tau_knee = kp_knee * (knee_target - leg_q[..., KNEE]) - kd_knee * leg_qd[..., KNEE]
+        tau_knee = R.knee_reflex(wa, pr, ls, hs, leg_clock, thigh, swing_target, leg_q[..., KNEE],
+                                 leg_qd[..., KNEE], c["knee"])
 
-        # Ankle: swing foot held at a world pitch (toe up for heel strike), stance ankle compliant;
-        # while standing, an ankle strategy keeps the XcoM over the feet. Roll: sole kept level.
+        # Ankles: swing foot pitch and stance compliance, soles kept level; with both feet down
+        # (standing, the weight shift of walking initiation) the standing balance on the XcoM.
         an = c["ankle"]
         foot_pitch = thigh + leg_q[..., KNEE] + leg_q[..., ANKLE_Y]
         foot_rate = thigh_rate + leg_qd[..., KNEE] + leg_qd[..., ANKLE_Y]
-        swing_ankle = R.pd(an["kp_swing"], an["kd_swing"], an["swing_foot_pitch"] - foot_pitch, foot_rate)
-        stance_ankle = R.pd(an["kp_stance"], an["kd_stance"], -leg_q[..., ANKLE_Y], leg_qd[..., ANKLE_Y])
-        # Both feet down (standing, weight shift of walking initiation): ankle strategy that puts
-        # the XcoM over a target, forward-leaning and over the first stance foot in initiation.
         double = (wa.all(-1, keepdim=True) & (mode != M.CYCLIC_WALKING)).float()
         # Initiation targets are ramped in over the first half of the weight shift (a step change
         # throws the robot), the second half lets the body settle over the stance foot.
         initiating = (mode == M.INITIATION).float() * (2 * mode_time / self.modes.shift_time).clamp(0, 1)
-        target_f = feet_f.mean(-1, keepdim=True) + an["standing_offset"] + initiating * an["initiation_lean"]
-        shift = 0.5 + initiating * an["weight_shift"] * (self.modes.stance_leg - 0.5)
-        target_l = (shift * feet_l).sum(-1, keepdim=True)
-        balance_y = double * 0.5 * an["standing_gain"] * (xcom_f[:, None] - target_f)
-        # A 10 cm wide foot cannot roll the body sideways: the lateral shift works through the hips,
-        # tilting both legs so that the pelvis moves over the stance foot.
-        balance_x = -double * 0.5 * an["lateral_gain"] * (target_l - xcom_l[:, None])
-        stance_ankle = stance_ankle + balance_y
-        ankle_y = torch.where(swing, swing_ankle, stance_ankle)
-        foot_roll = side_angle + leg_q[..., ANKLE_X]
-        ankle_x = R.pd(an["kp_roll"], an["kd_roll"], -foot_roll, side_rate + leg_qd[..., ANKLE_X])
+        balance_y, balance_x = R.standing_balance(double, initiating, feet_f, feet_l, xcom_f[:, None],
+                                                  xcom_l[:, None], self.modes.stance_leg, an)
+        ankle_y = R.ankle_reflex(swing, foot_pitch, foot_rate, leg_q[..., ANKLE_Y], leg_qd[..., ANKLE_Y],
+                                 an) + balance_y
+        ankle_x = R.foot_roll(side_angle, side_rate, leg_q[..., ANKLE_X], leg_qd[..., ANKLE_X], an)
 
         # Control Forward Velocity at the ankles of legs on the ground, a new action every period.
         progress = (leg_clock / c["xcom"]["step_duration"]).clamp(0, 1) * (~swing)
@@ -262,9 +273,7 @@ class B4LC(TensorDictModuleBase):
 
         # Hold control of the passive joints: abdomen and arms.
         ho = c["holds"]
-        rest = q[:, 12:] - q.new_tensor(ho["posture"])
-        holds = torch.cat([R.pd(ho["kp_abdomen"], ho["kd_abdomen"], -rest[:, :3], qd[:, 12:15]),
-                           R.pd(ho["kp_arm"], ho["kd_arm"], -rest[:, 3:], qd[:, 15:])], -1)
+        holds = R.hold_control(q[:, 12:] - q.new_tensor(ho["posture"]), qd[:, 12:], ho)
         action = torch.cat([legs.reshape(B, 12), holds], -1)
 
         # ΔXcom relative to the supporting foot (Xcom Correction); rewards and fitness read it.

@@ -83,3 +83,108 @@ class PICFV(nn.Module):
         del state
         tau = (self.kp * error + self.ki * integral).clamp(-self.max_torque, self.max_torque)
         return tau.expand(-1, 2)
+
+
+# -- swing leg ------------------------------------------------------------------------------------
+
+def swing_hip(leg_swing: torch.Tensor, heel_strike: torch.Tensor, tau_ahs: torch.Tensor,
+              swing_target: torch.Tensor, thigh: torch.Tensor, thigh_rate: torch.Tensor,
+              fp: dict) -> tuple[torch.Tensor, torch.Tensor]:
+    """Sagittal hip torque of the swing leg ``[B, 2]`` and the Lock Hip part of it.
+
+    In leg swing Active Hip Swing (``tau_ahs``) drives the thigh and a soft pull (``kp_swing``,
+    ``kd_swing``) guides it towards the target, flexed at least to ``clearance_angle`` (foot
+    clearance at any speed); in heel strike Lock Hip holds it at the placement target.
+    """
+    tau_lh = torch.where(heel_strike, lock_hip(swing_target, thigh, thigh_rate, fp["kp"], fp["kd"]),
+                         torch.zeros_like(thigh))
+    clearance = torch.minimum(swing_target, swing_target.new_tensor(-fp["clearance_angle"]))
+    guide = pd(fp["kp_swing"], fp["kd_swing"], clearance - thigh, thigh_rate)
+    hip_y = torch.where(leg_swing, tau_ahs + guide, tau_lh)
+    return torch.where(leg_swing | heel_strike, hip_y, torch.zeros_like(thigh)), tau_lh
+
+
+def lateral_foot_placement(swing: torch.Tensor, xcom_lateral: torch.Tensor, side: torch.Tensor,
+                           com_vel_lateral: torch.Tensor, feet_lateral: torch.Tensor,
+                           feet_vel_lateral: torch.Tensor, fp: dict) -> torch.Tensor:
+    """Frontal hip torque ``[B, 2]`` that puts each swing foot at XcoM + side * ``lat_offset``
+    (+ ``lat_c_v`` per m/s of lateral CoM velocity), in task space (Hof's lateral foot placement)."""
+    target = xcom_lateral + side * fp["lat_offset"] + fp["lat_c_v"] * com_vel_lateral
+    return torch.where(swing, pd(fp["kp_lat"], fp["kd_lat"], target - feet_lateral, feet_vel_lateral),
+                       torch.zeros_like(feet_lateral))
+
+
+# -- knee -----------------------------------------------------------------------------------------
+
+def knee_reflex(weight_acceptance: torch.Tensor, propulsion: torch.Tensor, leg_swing: torch.Tensor,
+                heel_strike: torch.Tensor, leg_clock: torch.Tensor, thigh: torch.Tensor,
+                swing_target: torch.Tensor, knee: torch.Tensor, knee_rate: torch.Tensor,
+                kn: dict) -> torch.Tensor:
+    """Knee torque ``[B, 2]``: yielding in weight acceptance, locking in stabilization, released in
+    propulsion; in leg swing flexed to ``swing_angle`` for foot clearance, then extended to
+    ``landing_angle`` (from ``extend_after`` s after lift-off over ``extend_ramp`` s, and with the
+    thigh from ``extend_thigh`` on, if set), held there in heel strike.
+
+    The extension must be done by the time the thigh reaches its target, or the foot lands under
+    the body.
+    """
+    swing = leg_swing | heel_strike
+    ramp = ((leg_clock - kn["extend_after"]) / kn["extend_ramp"]).clamp(0, 1)
+    if kn.get("extend_thigh") is not None:
+        # In a walk the knee straightens in step with the thigh's forward swing, fully at its
+        # target, so that the shank swings out ahead of the body.
+        span = (kn["extend_thigh"] - swing_target).clamp_min(0.05)
+        ramp = torch.maximum(ramp, ((kn["extend_thigh"] - thigh) / span).clamp(0, 1))
+    swing_knee = kn["swing_angle"] + (kn["landing_angle"] - kn["swing_angle"]) * torch.where(leg_swing, ramp, 1.0)
+    stance_knee = torch.where(weight_acceptance, kn["acceptance_angle"], kn["stance_angle"])
+    target = torch.where(swing, swing_knee, torch.where(propulsion, kn["propel_angle"], stance_knee))
+    kp = torch.where(leg_swing, kn["kp_swing"], torch.where(heel_strike, kn["kp_extend"], torch.where(
+        propulsion, kn["kp_propel"], kn["kp_stance"])))
+    kd = torch.where(leg_swing, kn["kd_swing"], torch.where(heel_strike, kn["kd_extend"], kn["kd_stance"]))
+    return kp * (target - knee) - kd * knee_rate
+
+
+# -- ankle ----------------------------------------------------------------------------------------
+
+def ankle_reflex(swing: torch.Tensor, foot_pitch: torch.Tensor, foot_rate: torch.Tensor,
+                 ankle: torch.Tensor, ankle_rate: torch.Tensor, an: dict) -> torch.Tensor:
+    """Sagittal ankle torque ``[B, 2]``: the swing foot held at world pitch ``swing_foot_pitch``
+    (toe up for heel strike), the stance ankle compliant about its neutral angle (the centre of
+    pressure rolls from heel to toe as the shank rotates over the foot)."""
+    swing_ankle = pd(an["kp_swing"], an["kd_swing"], an["swing_foot_pitch"] - foot_pitch, foot_rate)
+    stance_ankle = pd(an["kp_stance"], an["kd_stance"], -ankle, ankle_rate)
+    return torch.where(swing, swing_ankle, stance_ankle)
+
+
+def foot_roll(side_angle: torch.Tensor, side_rate: torch.Tensor, ankle_x: torch.Tensor,
+              ankle_x_rate: torch.Tensor, an: dict) -> torch.Tensor:
+    """Frontal ankle torque ``[B, 2]`` that keeps each sole level (world roll 0)."""
+    return pd(an["kp_roll"], an["kd_roll"], -(side_angle + ankle_x), side_rate + ankle_x_rate)
+
+
+def standing_balance(double: torch.Tensor, initiating: torch.Tensor, feet_forward: torch.Tensor,
+                     feet_lateral: torch.Tensor, xcom_forward: torch.Tensor, xcom_lateral: torch.Tensor,
+                     stance_leg: torch.Tensor, an: dict) -> tuple[torch.Tensor, torch.Tensor]:
+    """Standing balance with both feet down (standing, the weight shift of walking initiation):
+    ``(ankle_y, hip_x)`` torques ``[B, 1]``, the same at both legs, that put the XcoM over a target.
+
+    Sagittally an ankle strategy towards ``standing_offset`` ahead of the mid-feet, leaning
+    ``initiation_lean`` further forward as walking initiation ramps in (``initiating`` 0 -> 1);
+    laterally a hip strategy (a 10 cm wide foot cannot roll the body sideways: both legs tilt so
+    that the pelvis moves ``weight_shift`` of the way over the stance foot).
+    """
+    target_f = feet_forward.mean(-1, keepdim=True) + an["standing_offset"] + initiating * an["initiation_lean"]
+    shift = 0.5 + initiating * an["weight_shift"] * (stance_leg - 0.5)
+    target_l = (shift * feet_lateral).sum(-1, keepdim=True)
+    ankle_y = double * 0.5 * an["standing_gain"] * (xcom_forward - target_f)
+    hip_x = -double * 0.5 * an["lateral_gain"] * (target_l - xcom_lateral)
+    return ankle_y, hip_x
+
+
+# -- passive joints -------------------------------------------------------------------------------
+
+def hold_control(rest: torch.Tensor, rate: torch.Tensor, ho: dict) -> torch.Tensor:
+    """Hold control of the abdomen (3) and arm (6) joints ``[B, 9]``: PD about the posture
+    ``ho["posture"]``; ``rest`` is the joint angle minus that posture."""
+    return torch.cat([pd(ho["kp_abdomen"], ho["kd_abdomen"], -rest[:, :3], rate[:, :3]),
+                      pd(ho["kp_arm"], ho["kd_arm"], -rest[:, 3:], rate[:, 3:])], -1)

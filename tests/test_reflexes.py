@@ -1,0 +1,120 @@
+"""Each B4LC reflex unit of :mod:`b4lc_torch.control.reflexes` on hand-made inputs, and the
+preset check that names a missing or misspelt key when the controller is built."""
+import pytest
+import torch
+
+from b4lc_torch.control import B4LC, load_config
+from b4lc_torch.control import reflexes as R
+
+T, F = torch.tensor([[True, False]]), torch.tensor([[False, True]])  # leg 0 / leg 1 flags
+
+
+def config():
+    return load_config("hand_tuned")
+
+
+def test_swing_hip_ahs_and_guide_in_leg_swing_lock_hip_in_heel_strike():
+    fp = dict(config()["foot_placement"], kp=200.0, kd=20.0, kp_swing=50.0, kd_swing=5.0, clearance_angle=0.0)
+    target, thigh, rate = torch.tensor([[-0.3]]), torch.tensor([[0.1, -0.25]]), torch.tensor([[1.0, -2.0]])
+    ahs = torch.tensor([[-40.0, -40.0]])
+    hip, lh = R.swing_hip(T, F, ahs, target, thigh, rate, fp)
+    # leg 0 swings: AHS + 50 (-0.3 - 0.1) - 5 * 1; leg 1 in heel strike: Lock Hip 200 (-0.05) + 40
+    assert hip[0, 0].item() == pytest.approx(-40 - 20 - 5)
+    assert hip[0, 1].item() == pytest.approx(200 * -0.05 + 20 * 2.0)
+    assert lh[0, 0].item() == 0.0 and lh[0, 1].item() == pytest.approx(hip[0, 1].item())
+    stance = torch.tensor([[False, False]])
+    assert (R.swing_hip(stance, stance, ahs, target, thigh, rate, fp)[0] == 0).all()
+    # The clearance angle flexes the guidance target at least that far.
+    fp["clearance_angle"] = 0.5
+    hip, _ = R.swing_hip(T, F, ahs * 0, target, thigh, rate * 0, fp)
+    assert hip[0, 0].item() == pytest.approx(50 * (-0.5 - 0.1))
+
+
+def test_lateral_foot_placement_targets_xcom_plus_offset():
+    fp = dict(config()["foot_placement"], kp_lat=100.0, kd_lat=10.0, lat_offset=0.1, lat_c_v=0.0)
+    side = torch.tensor([1.0, -1.0])
+    feet, vel = torch.tensor([[0.05, -0.05]]), torch.zeros(1, 2)
+    tau = R.lateral_foot_placement(torch.tensor([[True, True]]), torch.tensor([[0.02]]), side,
+                                   torch.zeros(1, 1), feet, vel, fp)
+    assert tau[0].tolist() == pytest.approx([100 * (0.12 - 0.05), 100 * (-0.08 + 0.05)])
+    assert (R.lateral_foot_placement(torch.tensor([[False, False]]), torch.tensor([[0.02]]), side,
+                                     torch.zeros(1, 1), feet, vel, fp) == 0).all()
+
+
+def knee_gains(**kw):
+    kn = dict(config()["knee"], kp_swing=100.0, kd_swing=0.0, kp_extend=200.0, kd_extend=0.0, kp_stance=500.0,
+              kd_stance=0.0, kp_propel=50.0, swing_angle=1.0, landing_angle=0.0, acceptance_angle=0.2,
+              stance_angle=0.05, propel_angle=0.4, extend_after=0.2, extend_ramp=0.1)
+    kn.update(kw)
+    return kn
+
+
+def test_knee_targets_per_phase():
+    kn = knee_gains()
+    z = torch.zeros(1, 2)
+    no = torch.tensor([[False, False]])
+    wa, pr = torch.tensor([[True, False]]), torch.tensor([[False, True]])
+    tau = R.knee_reflex(wa, pr, no, no, z, z, torch.full((1, 1), -0.3), z, z, kn)
+    assert tau[0].tolist() == pytest.approx([500 * 0.2, 50 * 0.4])
+    # Leg swing: flexed before extend_after, half-way at extend_after + ramp / 2; heel strike: landing angle.
+    ls, hs = torch.tensor([[True, True]]), torch.tensor([[False, False]])
+    clock = torch.tensor([[0.1, 0.25]])
+    tau = R.knee_reflex(no, no, ls, hs, clock, z, torch.full((1, 1), -0.3), z, z, kn)
+    assert tau[0].tolist() == pytest.approx([100 * 1.0, 100 * 0.5])
+    tau = R.knee_reflex(no, no, no, torch.tensor([[True, True]]), clock, z, torch.full((1, 1), -0.3), z, z, kn)
+    assert tau[0].tolist() == pytest.approx([0.0, 0.0])
+
+
+def test_knee_extends_with_the_thigh_when_extend_thigh_is_set():
+    kn = knee_gains(extend_after=10.0, extend_thigh=0.1)  # time ramp never starts
+    ls, no = torch.tensor([[True, True]]), torch.tensor([[False, False]])
+    thigh = torch.tensor([[0.2, -0.1]])                    # behind the start / half-way to -0.3
+    tau = R.knee_reflex(no, no, ls, no, torch.zeros(1, 2), thigh, torch.full((1, 1), -0.3),
+                        torch.zeros(1, 2), torch.zeros(1, 2), kn)
+    assert tau[0].tolist() == pytest.approx([100 * 1.0, 100 * 0.5])
+
+
+def test_ankle_swing_foot_pitch_and_stance_compliance():
+    an = dict(config()["ankle"], kp_swing=80.0, kd_swing=0.0, kp_stance=200.0, kd_stance=10.0, swing_foot_pitch=-0.1)
+    pitch, ankle, rate = torch.tensor([[0.1, 0.0]]), torch.tensor([[0.0, 0.2]]), torch.tensor([[0.0, 1.0]])
+    tau = R.ankle_reflex(T, pitch, torch.zeros(1, 2), ankle, rate, an)
+    assert tau[0].tolist() == pytest.approx([80 * -0.2, -200 * 0.2 - 10 * 1.0])
+    roll = R.foot_roll(torch.tensor([[0.1, 0.0]]), torch.zeros(1, 2), torch.tensor([[0.0, -0.05]]),
+                       torch.zeros(1, 2), dict(an, kp_roll=40.0, kd_roll=0.0))
+    assert roll[0].tolist() == pytest.approx([-4.0, 2.0])
+
+
+def test_standing_balance_moves_the_xcom_to_its_targets():
+    an = dict(config()["ankle"], standing_gain=1000.0, lateral_gain=2000.0, standing_offset=-0.05,
+              initiation_lean=0.08, weight_shift=0.5)
+    feet_f, feet_l = torch.tensor([[0.1, 0.1]]), torch.tensor([[0.1, -0.1]])
+    stance_leg = torch.tensor([1.0, 0.0])                   # the left leg stands in initiation
+    xf, xl = torch.tensor([[0.1]]), torch.tensor([[0.0]])
+    y, x = R.standing_balance(torch.ones(1, 1), torch.zeros(1, 1), feet_f, feet_l, xf, xl, stance_leg, an)
+    assert y[0].tolist() == pytest.approx([0.5 * 1000 * 0.05]) and x[0].tolist() == pytest.approx([0.0])
+    y, x = R.standing_balance(torch.ones(1, 1), torch.ones(1, 1), feet_f, feet_l, xf, xl, stance_leg, an)
+    assert y[0, 0].item() == pytest.approx(0.5 * 1000 * (0.1 - 0.13))
+    # Target a quarter of the way to the left foot (0.5 + 0.5 * 0.5): y = 0.05.
+    assert x[0, 0].item() == pytest.approx(-0.5 * 2000 * 0.05)
+    y, x = R.standing_balance(torch.zeros(1, 1), torch.ones(1, 1), feet_f, feet_l, xf, xl, stance_leg, an)
+    assert (y == 0).all() and (x == 0).all()
+
+
+def test_hold_control_pd_about_the_posture():
+    ho = dict(config()["holds"], kp_abdomen=400.0, kd_abdomen=40.0, kp_arm=40.0, kd_arm=4.0)
+    rest, rate = torch.full((1, 9), 0.1), torch.ones(1, 9)
+    tau = R.hold_control(rest, rate, ho)
+    assert tau[0, :3].tolist() == pytest.approx([-80.0] * 3) and tau[0, 3:].tolist() == pytest.approx([-8.0] * 6)
+
+
+@pytest.mark.parametrize("edit,message", [
+    (lambda c: c["knee"].update(extnd_after=0.1), "unknown key knee.extnd_after"),
+    (lambda c: c["ankle"].pop("kp_roll"), "missing key ankle.kp_roll"),
+    (lambda c: c.update(kneee={}), "unknown key kneee"),
+    (lambda c: c.update(posture=[1, 2]), "section 'posture' must be a mapping"),
+])
+def test_preset_typos_are_errors_when_the_controller_is_built(edit, message):
+    c = config()
+    edit(c)
+    with pytest.raises(ValueError, match=message):
+        B4LC(c)
