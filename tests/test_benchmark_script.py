@@ -1,5 +1,5 @@
 """``scripts/benchmark.py`` end to end on a few steps: every row simulates the same physics work
-and the ratios of the issue are reported, including the per-control-step ceiling of row (a)."""
+and the ratios between rows are reported, including the per-control-step ceiling of row (a)."""
 import json
 import subprocess
 import sys

@@ -49,10 +49,10 @@ class WalkingPhases(nn.Module):
         ``max_swing`` s have passed. A negative ``landing_offset`` (the presets: -0.2 m) lets a
         foot that meets raised ground early, under or just behind the body, land there: the
         "lowering strategy" of human stumble recovery (Eng et al. 1994), after which the other
-        leg swings to catch the body. Waiting for the foot to get ahead instead left the body
-        pivoting over a foot stuck on a bump, the main cause of falls on rough ground
-        (hand_tuned_pi on 4 cm bumps: 10/30 -> 17/30 episodes). Only a toe scuffing far behind
-        the body does not end the swing.
+        leg swings to catch the body. A foot that had to get ahead first would stay stuck on the
+        bump with the body pivoting over it, the main cause of falls on rough ground
+        (docs/experiments.md, "Landing rule"). Only a toe scuffing far behind the body does not
+        end the swing.
     """
 
     def __init__(self, propel_angle: float, max_propulsion: float, min_swing: float,

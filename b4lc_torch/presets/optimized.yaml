@@ -1,12 +1,12 @@
-# B4LC with the PSO-optimized motor patterns: python scripts/train.py trainer=pso seed=0
+# B4LC with the PSO-optimized motor patterns: scripts/train.py trainer=pso seed=0
 # trainer.k5=0.004 trainer.episodes_per_particle=1 trainer.final_validation=10 (200 x 20, switch at
-# 160; 24.8 min of iterations + ~40 s of final validation on 2 workers, session 6, with the ΔXcom
-# reference step_duration 0.21 s); the final validation picked personal best 7 (mean fitness 16.53
-# over 10 fresh episodes; the global best: 11.18). Every other value is hand_tuned's, except the cfv
+# 160; 24.8 min of iterations + ~40 s of final validation on 2 workers, with the ΔXcom reference
+# step_duration 0.21 s); the final validation picked personal best 7 (mean fitness 16.53 over 10
+# fresh episodes; the global best: 11.18). Every other value is hand_tuned's, except the cfv
 # section: PI gains searched for this gait on 4 cm rough ground, the PI baseline of the EM-RL
-# comparison: scripts/tune_reflexes.py --preset optimized --cfv pi --gains
-# cfv.kp cfv.ki cfv.max_torque --task rough --max-height 0.04 --particles 12 --seeds 2 --seconds 15
-# --iterations 10 (4 min 21 s), from the previous optimized preset's kp 15.9, ki 5.12, max 29.4.
+# comparison: scripts/tune_reflexes.py --preset optimized --cfv pi --gains cfv.kp cfv.ki
+# cfv.max_torque --task rough --max-height 0.04 --particles 12 --seeds 2 --seconds 15
+# --iterations 10 (4 min 21 s), started from kp 15.9, ki 5.12, max 29.4.
 # Units: s, rad, N, N m, m/s.
 # Sign conventions are those of suites/biped.xml (hip_y > 0 extension, ankle_y > 0 plantar-flexion).
 control_timestep: 0.002      # s; must equal the env's control_timestep
