@@ -47,3 +47,11 @@ def test_failed_run_in_a_reused_folder_keeps_other_files(tmp_path):
     assert run_task(tmp_path, kept.parent, "exit").returncode == 2
     assert sorted(p.name for p in kept.parent.iterdir()) == ["result.json"]
 
+
+def test_failed_evaluate_leaves_no_outputs_folder(tmp_path):
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "evaluate.py"), "controller=no_such_preset",
+                           "episodes=1", "compile=false"], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 2, proc.stderr
+    assert "no_such_preset" in proc.stderr
+    assert not (tmp_path / "outputs").exists()  # neither outputs/evaluate/<time>/ nor its parents
