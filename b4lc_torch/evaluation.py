@@ -12,12 +12,13 @@ from __future__ import annotations
 import contextlib
 import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
+from torchrl.envs import EnvBase
 
 from b4lc_torch import fitness as F
 from b4lc_torch.control.controller import B4LC
@@ -108,6 +109,7 @@ def torch_threads(n: int = 1):
 def rollout_batch(policy: B4LC, task: str = "walk", num_envs: int = 1, seed: int = 0, *,
                   time_limit: float = 40.0, max_steps: int | None = None,
                   inputs: dict | None = None, keys: Sequence[NestedKey] | None = None,
+                  on_step: Callable[[EnvBase, TensorDictBase], None] | None = None,
                   **env_kwargs) -> TensorDictBase:
     """One episode of each of ``num_envs`` robots (robot i seeded ``seed + i``), batched: the
     ``[B, T]`` tensordict of ``policy`` then ``env.step``, until every robot is done.
@@ -117,7 +119,9 @@ def rollout_batch(policy: B4LC, task: str = "walk", num_envs: int = 1, seed: int
     ``ceil(time_limit / dt) + 1``). ``inputs`` are extra root entries that every step carries,
     e.g. ``{("b4lc", "motor_params"): params}`` (one PSO particle per robot). ``keys``: keep
     only these entries of every step (default: all), e.g. :data:`~b4lc_torch.fitness.FITNESS_KEYS`;
-    stacking thousands of steps of every entry costs ~10 % of a PSO iteration.
+    stacking thousands of steps of every entry costs ~10 % of a PSO iteration. ``on_step(env, td)``
+    is called after every step with its row, before the next one (e.g. to push robots through
+    ``env.physics[i]`` once their controller reaches a mode, :class:`~b4lc_torch.perturbations.CyclicPush`).
     """
     dt = policy.dt
     env = make_env(task, num_envs=int(num_envs), seed=int(seed), control_timestep=dt,
@@ -133,6 +137,8 @@ def rollout_batch(policy: B4LC, task: str = "walk", num_envs: int = 1, seed: int
                 td.set(key, value)
             for _ in range(max_steps):
                 td = env.step(policy(td))
+                if on_step is not None:
+                    on_step(env, td)
                 rows.append(td if keys is None else td.select(*keys))
                 if bool(td.get(("next", "done")).all()):
                     break

@@ -303,3 +303,41 @@ def plot_xcom_correction(td, out: str | Path, robot: int = 0) -> Path:
     ax_t.set_xlabel("time (s)")
     ax_x.set_title(f"Xcom Correction, robot {robot} (Fig. 10)")
     return _save(fig, out)
+
+
+FIG_PUSH = "push_com_vel.png"
+__all__ += ["plot_push_response", "FIG_PUSH"]
+
+
+def plot_push_response(curves: dict, out: str | Path, duration: float | None = None,
+                       title: str = "CoM velocity around the push") -> Path:
+    """Forward (top) and lateral (bottom) CoM velocity around a push: per curve (``{label: {"t":
+    [W] s from the push start, "vx", "vy": [E, W] m/s}}``, NaN after an episode ended; the first
+    is drawn grey, as the unpushed reference) the mean over its episodes (line) and ± one
+    standard deviation (band); the push, ``duration`` s from 0, is shaded."""
+    fig, axes = _figure_rows(2, 7.0, 5.5)
+    colours = ("0.45",) + _RUN_COLOURS
+    for (label, c), colour in zip(curves.items(), colours):
+        t = np.asarray(c["t"], dtype=float)
+        for ax, key in zip(axes, ("vx", "vy")):
+            v = np.asarray(c[key], dtype=float).reshape(-1, t.size)
+            alive = np.isfinite(v).any(0)  # where no episode is left, nanmean would warn
+            if not alive.any():
+                continue
+            mean = np.full(t.size, np.nan)
+            std = np.full(t.size, np.nan)
+            mean[alive], std[alive] = np.nanmean(v[:, alive], 0), np.nanstd(v[:, alive], 0)
+            ax.fill_between(t, mean - std, mean + std, color=colour, alpha=0.2, linewidth=0)
+            ax.plot(t, mean, color=colour, linewidth=1.2, label=f"{label} (n={v.shape[0]})")
+    for ax, name in zip(axes, ("forward (x)", "lateral (y, + left)")):
+        if duration:
+            ax.axvspan(0.0, duration, color="k", alpha=0.08, linewidth=0)
+        ax.set_ylabel(f"{name} CoM velocity (m/s)")
+        ax.grid(alpha=0.3)
+    if axes[0].get_legend_handles_labels()[0]:
+        axes[0].legend(loc="best", fontsize=8)
+    else:
+        _note(axes[0], "no pushed episodes")
+    axes[0].set_title(title)
+    axes[-1].set_xlabel("time from the push start (s)")
+    return _save(fig, out)

@@ -1,5 +1,5 @@
 # scripts/evaluate.py: batched evaluation episodes of a B4LC controller, and the paper's Table I.
-task: walk              # walk | rough
+task: walk              # walk | rough | slope
 episodes: 10            # robots in one batched env; episode i is seeded seed + i
 seed: 0
 controller: hand_tuned  # preset name (b4lc_torch/presets/*.yaml) or a path to a preset YAML
@@ -9,6 +9,10 @@ checkpoint: null        # learned CFV checkpoint (.pt, e.g. an EM-RL run's check
 baseline: hand_tuned    # Table I "before" row: this preset on the same seeds (null: no Table I)
 max_height: 0.04        # m, terrain structures (rough only)
 density: null           # structures per m² of rough ground (null: the task's default, 1.2)
+slope_deg: 5.0          # incline (deg, > 0 uphill) after the flat start (slope only)
+push_force: null        # [fx, fy, fz] N on the pelvis (world frame, x forward, y left); null: no push
+push_time: 3.0          # s after each robot's cyclic walking starts (its first heel strike)
+push_duration: 0.2      # s
 steps: 30               # success = this many walking steps without falling (the env's step_limit)
 time_limit: 40.0        # s per episode
 compile: true           # torch.compile the controller (about 30 s once, then ~20x faster control steps)

@@ -2,10 +2,14 @@
 
     python scripts/evaluate.py controller=optimized task=walk episodes=30
     python scripts/evaluate.py task=rough episodes=30 checkpoint=checkpoints/cfv_rough.pt
+    python scripts/evaluate.py episodes=30 push_force=[300,0,0] push_time=3.0 push_duration=0.2
+    python scripts/evaluate.py task=slope slope_deg=-5 episodes=30
 
 Episode i runs robot i of one batched env, seeded ``seed + i``; it ends at a fall, at ``steps``
 walking steps (success) or after ``time_limit`` s. Table I compares ``baseline`` ("before",
-default hand_tuned) with ``controller`` ("after") on the same seeds and CFV setting. Metric
+default hand_tuned) with ``controller`` ("after") on the same seeds and CFV setting. A push
+(``push_force`` N on the pelvis, ``push_duration`` s from ``push_time`` s after each robot's cyclic
+walking starts, :class:`b4lc_torch.perturbations.CyclicPush`) perturbs both. Metric
 definitions: ``b4lc_torch.fitness``; the logic: ``b4lc_torch.evaluation``.
 """
 from __future__ import annotations
@@ -17,11 +21,13 @@ from pathlib import Path
 
 import hydra
 from hydra.utils import to_absolute_path
-from omegaconf import DictConfig
+from omegaconf import DictConfig, ListConfig, OmegaConf
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from b4lc_torch import evaluation as E  # noqa: E402
-from b4lc_torch.cli import cfv_argument, preset_argument, preset_path, route_controller_override  # noqa: E402
+from b4lc_torch.cli import (  # noqa: E402
+    cfv_argument, preset_argument, preset_path, remove_run_dir_on_error, route_controller_override)
+from b4lc_torch.perturbations import CyclicPush  # noqa: E402
 
 SHIPPED_CFV = Path(__file__).resolve().parents[1] / "checkpoints" / "cfv_rough.pt"
 
@@ -31,24 +37,47 @@ def evaluate(name: str, cfg: DictConfig, cfv: str | None):
     from b4lc_torch.control.presets import load_controller
 
     try:
+        push = None
+        if cfg.push_force is not None:
+            push = CyclicPush(_plain(cfg.push_force), _plain(cfg.push_time), _plain(cfg.push_duration))
         controller = load_controller(name, cfv=cfv, compile=cfg.compile)
-        rough = {} if cfg.task != "rough" or cfg.density is None else {"density": cfg.density}
+        task_kwargs = {}
+        if cfg.task == "rough" and cfg.density is not None:
+            task_kwargs["density"] = cfg.density
+        if cfg.task == "slope":
+            task_kwargs["slope_deg"] = cfg.slope_deg
         td = E.run_episodes(controller, task=cfg.task, episodes=cfg.episodes, seed=cfg.seed,
                             steps=cfg.steps, time_limit=cfg.time_limit,
-                            max_height=cfg.max_height if cfg.task == "rough" else None, **rough)
+                            max_height=cfg.max_height if cfg.task == "rough" else None,
+                            on_step=push, **task_kwargs)
     except (ValueError, FileNotFoundError, CheckpointError) as e:
         print("error: " + " ".join(str(e).split()), file=sys.stderr)
         sys.exit(2)
-    return controller, E.summarise(td, seed=cfg.seed, steps=cfg.steps, v_ref=controller.v_ref)
+    result = E.summarise(td, seed=cfg.seed, steps=cfg.steps, v_ref=controller.v_ref)
+    if push is not None:
+        result["push"] = {"force": push.force.tolist(), "time": push.time.tolist(),
+                          "duration": push.duration, "pushed": int(push.pushed.sum())}
+    return controller, result
+
+
+def _plain(value):
+    """A Hydra value as plain Python (a ListConfig as a list), for the push's own checks."""
+    return OmegaConf.to_container(value) if isinstance(value, ListConfig) else value
 
 
 @hydra.main(config_path="../configs", config_name="evaluate", version_base=None)
+@remove_run_dir_on_error
 def main(cfg: DictConfig) -> None:
     shipped = str(SHIPPED_CFV) if cfg.task == "rough" and SHIPPED_CFV.is_file() else None
     name, cfv = preset_argument(cfg), cfv_argument(cfg, default=shipped)
     controller, result = evaluate(name, cfg, cfv)
     kind = cfv or controller.config["cfv"]["kind"]
-    print(f"{cfg.task}: {cfg.episodes} episodes, controller {name}, cfv {kind}")
+    slope = f" {cfg.slope_deg:+g} deg" if cfg.task == "slope" else ""
+    print(f"{cfg.task}{slope}: {cfg.episodes} episodes, controller {name}, cfv {kind}")
+    if "push" in result:
+        p = result["push"]
+        print(f"push {p['force']} N for {p['duration']:g} s, {p['time']:g} s after cyclic walking "
+              f"starts: {p['pushed']} of {cfg.episodes} robots pushed")
     print(E.format_table(result))
     print(E.format_gait_report(result["summary"]))
     out = dict(result)
