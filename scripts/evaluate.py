@@ -32,7 +32,7 @@ from b4lc_torch.perturbations import CyclicPush  # noqa: E402
 SHIPPED_CFV = Path(__file__).resolve().parents[1] / "checkpoints" / "cfv_rough.pt"
 
 
-def evaluate(name: str, cfg: DictConfig, cfv: str | None):
+def evaluate(name: str, cfg: DictConfig, cfv: str | None, ablate=()):
     from b4lc_torch.checkpoints import CheckpointError
     from b4lc_torch.control.presets import load_controller
 
@@ -40,7 +40,7 @@ def evaluate(name: str, cfg: DictConfig, cfv: str | None):
         push = None
         if cfg.push_force is not None:
             push = CyclicPush(_plain(cfg.push_force), _plain(cfg.push_time), _plain(cfg.push_duration))
-        controller = load_controller(name, cfv=cfv, compile=cfg.compile)
+        controller = load_controller(name, cfv=cfv, compile=cfg.compile, ablate_units=ablate)
         task_kwargs = {}
         if cfg.task == "rough" and cfg.density is not None:
             task_kwargs["density"] = cfg.density
@@ -70,17 +70,19 @@ def _plain(value):
 def main(cfg: DictConfig) -> None:
     shipped = str(SHIPPED_CFV) if cfg.task == "rough" and SHIPPED_CFV.is_file() else None
     name, cfv = preset_argument(cfg), cfv_argument(cfg, default=shipped)
-    controller, result = evaluate(name, cfg, cfv)
+    ablate = list(cfg.ablate or [])
+    controller, result = evaluate(name, cfg, cfv, ablate)
     kind = cfv or controller.config["cfv"]["kind"]
     slope = f" {cfg.slope_deg:+g} deg" if cfg.task == "slope" else ""
-    print(f"{cfg.task}{slope}: {cfg.episodes} episodes, controller {name}, cfv {kind}")
+    off = f", without {' and '.join(ablate)}" if ablate else ""
+    print(f"{cfg.task}{slope}: {cfg.episodes} episodes, controller {name}{off}, cfv {kind}")
     if "push" in result:
         p = result["push"]
         print(f"push {p['force']} N for {p['duration']:g} s, {p['time']:g} s after cyclic walking "
               f"starts: {p['pushed']} of {cfg.episodes} robots pushed")
     print(E.format_table(result))
     print(E.format_gait_report(result["summary"]))
-    out = dict(result)
+    out = dict(result, ablate=ablate) if ablate else dict(result)
     if cfg.baseline:
         base_name = preset_path(cfg.baseline)
         _, before = evaluate(base_name, cfg, cfv)

@@ -79,3 +79,16 @@ def test_bad_density_is_a_one_line_error(tmp_path):
     assert proc.returncode == 2
     lines = [l for l in proc.stderr.splitlines() if l.strip()]
     assert len(lines) == 1 and lines[0].startswith("error:") and "'density'" in lines[0]
+
+
+def test_ablation_switches_a_motor_pattern_off_and_names_a_bad_one(tmp_path):
+    out = tmp_path / "eval.json"
+    proc = run(tmp_path, "episodes=1", "steps=1", "time_limit=1.0", f"output={out}", "baseline=null",
+               "ablate=[leg_propel]")
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(out.read_text())["ablate"] == ["leg_propel"]
+    assert "without leg_propel" in proc.stdout
+    proc = run(tmp_path, "episodes=1", "baseline=null", "ablate=[knee]")
+    assert proc.returncode == 2
+    lines = [l for l in proc.stderr.splitlines() if l.strip()]
+    assert len(lines) == 1 and "ablate" in lines[0] and "'knee'" in lines[0]

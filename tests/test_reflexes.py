@@ -71,14 +71,18 @@ def test_knee_extends_with_the_thigh_when_extend_thigh_is_set():
     thigh = torch.tensor([[0.2, -0.1]])                    # behind the start / half-way to -0.3
     tau = R.knee_reflex(no, no, ls, no, torch.zeros(1, 2), thigh, torch.full((1, 1), -0.3),
                         torch.zeros(1, 2), torch.zeros(1, 2), kn)
-    assert tau[0].tolist() == pytest.approx([100 * 1.0, 100 * 0.5])
+    # Half-way the extension gains are half-way too: kp 100 + (200 - 100) / 2.
+    assert tau[0].tolist() == pytest.approx([100 * 1.0, 150 * 0.5])
 
 
 def test_ankle_swing_foot_pitch_and_stance_compliance():
     an = dict(config()["ankle"], kp_swing=80.0, kd_swing=0.0, kp_stance=200.0, kd_stance=10.0, swing_foot_pitch=-0.1)
     pitch, ankle, rate = torch.tensor([[0.1, 0.0]]), torch.tensor([[0.0, 0.2]]), torch.tensor([[0.0, 1.0]])
-    tau = R.ankle_reflex(T, pitch, torch.zeros(1, 2), ankle, rate, an)
+    tau = R.ankle_reflex(T, pitch, torch.zeros(1, 2), ankle, rate, 0.0, an)
     assert tau[0].tolist() == pytest.approx([80 * -0.2, -200 * 0.2 - 10 * 1.0])
+    # On a 0.1 rad uphill (ground pitch -0.1) both targets follow the ground.
+    tau = R.ankle_reflex(T, pitch, torch.zeros(1, 2), ankle, rate, torch.full((1, 1), -0.1), an)
+    assert tau[0].tolist() == pytest.approx([80 * -0.3, 200 * (-0.1 - 0.2) - 10 * 1.0])
     roll = R.foot_roll(torch.tensor([[0.1, 0.0]]), torch.zeros(1, 2), torch.tensor([[0.0, -0.05]]),
                        torch.zeros(1, 2), dict(an, kp_roll=40.0, kd_roll=0.0))
     assert roll[0].tolist() == pytest.approx([-4.0, 2.0])
@@ -118,3 +122,18 @@ def test_preset_typos_are_errors_when_the_controller_is_built(edit, message):
     edit(c)
     with pytest.raises(ValueError, match=message):
         B4LC(c)
+
+
+def test_ablate_zeroes_the_motor_pattern_amplitude_only():
+    from b4lc_torch.control.presets import ABLATIONS, ablate, load_controller
+
+    base = config()
+    off = ablate(base, ["leg_propel", "active_hip_swing"])
+    params = off["motor_patterns"]["params"]
+    assert params[ABLATIONS["leg_propel"]] == 0.0 and params[ABLATIONS["active_hip_swing"]] == 0.0
+    keep = [i for i in range(6) if i not in ABLATIONS.values()]
+    assert [params[i] for i in keep] == [float(base["motor_patterns"]["params"][i]) for i in keep]
+    assert base["motor_patterns"]["params"] == load_config("hand_tuned")["motor_patterns"]["params"]
+    assert load_controller("hand_tuned", ablate_units=["leg_propel"]).motor_patterns.params[2] == 0.0
+    with pytest.raises(ValueError, match="unknown motor pattern 'knee'"):
+        ablate(base, ["knee"])

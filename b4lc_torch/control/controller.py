@@ -31,7 +31,10 @@ STATE = {
     "leg_clock": ((2,), torch.float32),  # time since the leg's heel strike (stance) or lift-off
     "cfv_integral": ((1,), torch.float32), "cfv_hold": ((2,), torch.float32),
     "cfv_clock": ((1,), torch.float32),
+    "ground_pitch": ((1,), torch.float32),  # world pitch of the ground under the feet (< 0 uphill)
 }
+# Time constant (s) of the ground-pitch estimate from the soles lying flat on the ground.
+GROUND_TAU = 0.1
 OBS_KEYS = ("joint_pos", "joint_vel", "pelvis_rpy", "pelvis_angvel", "com", "com_vel", "xcom",
             "foot_pos", "foot_vel", "foot_force")
 #: The keys of a preset, per section: required, and optional ones (``None`` switches them off).
@@ -164,7 +167,8 @@ class B4LC(TensorDictModuleBase):
         com_f, _ = heading(com)
         vel_f, vel_l = heading(com_vel)
         xcom_f, xcom_l = heading(xcom)
-        load = td.get("foot_force").view(B, 2, 2).sum(-1)
+        force = td.get("foot_force").view(B, 2, 2)
+        load = force.sum(-1)
         contact = load > self.contact_force
         thigh = pitch + leg_q[..., HIP_Y]                    # [B, 2]
         thigh_rate = rate[:, 1:2] + leg_qd[..., HIP_Y]
@@ -236,6 +240,12 @@ class B4LC(TensorDictModuleBase):
         an = c["ankle"]
         foot_pitch = thigh + leg_q[..., KNEE] + leg_q[..., ANKLE_Y]
         foot_rate = thigh_rate + leg_qd[..., KNEE] + leg_qd[..., ANKLE_Y]
+        # The ground the robot stands on: a sole loaded at heel and toe lies on it.
+        flat = (force > 0.5 * self.contact_force).all(-1).float()
+        n_flat = flat.sum(-1, keepdim=True)
+        measured = (flat * foot_pitch).sum(-1, keepdim=True) / n_flat.clamp_min(1)
+        ground = torch.where(n_flat > 0, s["ground_pitch"] + (measured - s["ground_pitch"]) * (dt / GROUND_TAU),
+                             s["ground_pitch"])
         double = (wa.all(-1, keepdim=True) & (mode != M.CYCLIC_WALKING)).float()
         # Initiation targets are ramped in over the first half of the weight shift (a step change
         # throws the robot), the second half lets the body settle over the stance foot.
@@ -243,7 +253,7 @@ class B4LC(TensorDictModuleBase):
         balance_y, balance_x = R.standing_balance(double, initiating, feet_f, feet_l, xcom_f[:, None],
                                                   xcom_l[:, None], self.modes.stance_leg, an)
         ankle_y = R.ankle_reflex(swing, foot_pitch, foot_rate, leg_q[..., ANKLE_Y], leg_qd[..., ANKLE_Y],
-                                 an) + balance_y
+                                 ground, an) + balance_y
         ankle_x = R.foot_roll(side_angle, side_rate, leg_q[..., ANKLE_X], leg_qd[..., ANKLE_X], an)
 
         # Control Forward Velocity at the ankles of legs on the ground, a new action every period.
@@ -284,7 +294,7 @@ class B4LC(TensorDictModuleBase):
         td.set("action", action)
         new_state = {"mode": mode, "mode_time": mode_time, "phase": phase, "phase_time": phase_time,
                      "leg_clock": leg_clock, "cfv_integral": integral, "cfv_hold": cfv_hold,
-                     "cfv_clock": cfv_clock}
+                     "cfv_clock": cfv_clock, "ground_pitch": ground}
         for k, v in new_state.items():
             td.set(("next", "b4lc", k), v)
         td.set(("b4lc", "delta_xcom"), delta_xcom)

@@ -57,11 +57,30 @@ def make_cfv(config: dict, kind: str | None = None):
     raise ValueError(f"cfv {kind!r}: expected 'pi', 'off' or the path of a learned CFV checkpoint (.pt)")
 
 
+#: The motor patterns that :func:`ablate` can switch off: the index of their amplitude in
+#: ``motor_patterns.params`` (A_a of Leg Propel, A_h of Active Hip Swing).
+ABLATIONS = {"leg_propel": 2, "active_hip_swing": 5}
+
+
+def ablate(config: dict, units) -> dict:
+    """A copy of ``config`` with the motor patterns ``units`` (names of :data:`ABLATIONS`) off
+    (amplitude 0), for ablation studies of what carries the gait."""
+    config = {**config, "motor_patterns": dict(config["motor_patterns"])}
+    params = [float(v) for v in config["motor_patterns"]["params"]]
+    for unit in units:
+        if unit not in ABLATIONS:
+            raise ValueError(f"ablate: unknown motor pattern {unit!r}; expected some of {sorted(ABLATIONS)}")
+        params[ABLATIONS[unit]] = 0.0
+    config["motor_patterns"]["params"] = params
+    return config
+
+
 def load_controller(preset: str | Path = "hand_tuned", cfv: str | None = None,
-                    compile: bool = False) -> B4LC:
+                    compile: bool = False, ablate_units=()) -> B4LC:
     """The B4LC policy of a preset name or YAML path; ``cfv`` overrides the preset's CFV kind,
-    ``compile`` runs it through ``torch.compile`` (see :class:`B4LC`)."""
-    config = load_config(preset)
+    ``compile`` runs it through ``torch.compile`` (see :class:`B4LC`), ``ablate_units`` switches
+    motor patterns off (:func:`ablate`)."""
+    config = ablate(load_config(preset), ablate_units)
     return B4LC(config, cfv=make_cfv(config, cfv), compile=compile)
 
 

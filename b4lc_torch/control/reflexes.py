@@ -130,29 +130,35 @@ def knee_reflex(weight_acceptance: torch.Tensor, propulsion: torch.Tensor, leg_s
     """
     swing = leg_swing | heel_strike
     ramp = ((leg_clock - kn["extend_after"]) / kn["extend_ramp"]).clamp(0, 1)
+    kp_swing, kd_swing = kn["kp_swing"], kn["kd_swing"]
     if kn.get("extend_thigh") is not None:
         # In a walk the knee straightens in step with the thigh's forward swing, fully at its
-        # target, so that the shank swings out ahead of the body.
+        # target, so that the shank swings out ahead of the body; the extension gains take over
+        # as it does (the thigh's swing would otherwise flex a soft knee further).
         span = (kn["extend_thigh"] - swing_target).clamp_min(0.05)
         ramp = torch.maximum(ramp, ((kn["extend_thigh"] - thigh) / span).clamp(0, 1))
+        kp_swing = kp_swing + (kn["kp_extend"] - kp_swing) * ramp
+        kd_swing = kd_swing + (kn["kd_extend"] - kd_swing) * ramp
     swing_knee = kn["swing_angle"] + (kn["landing_angle"] - kn["swing_angle"]) * torch.where(leg_swing, ramp, 1.0)
     stance_knee = torch.where(weight_acceptance, kn["acceptance_angle"], kn["stance_angle"])
     target = torch.where(swing, swing_knee, torch.where(propulsion, kn["propel_angle"], stance_knee))
-    kp = torch.where(leg_swing, kn["kp_swing"], torch.where(heel_strike, kn["kp_extend"], torch.where(
+    kp = torch.where(leg_swing, kp_swing, torch.where(heel_strike, kn["kp_extend"], torch.where(
         propulsion, kn["kp_propel"], kn["kp_stance"])))
-    kd = torch.where(leg_swing, kn["kd_swing"], torch.where(heel_strike, kn["kd_extend"], kn["kd_stance"]))
+    kd = torch.where(leg_swing, kd_swing, torch.where(heel_strike, kn["kd_extend"], kn["kd_stance"]))
     return kp * (target - knee) - kd * knee_rate
 
 
 # -- ankle ----------------------------------------------------------------------------------------
 
 def ankle_reflex(swing: torch.Tensor, foot_pitch: torch.Tensor, foot_rate: torch.Tensor,
-                 ankle: torch.Tensor, ankle_rate: torch.Tensor, an: dict) -> torch.Tensor:
-    """Sagittal ankle torque ``[B, 2]``: the swing foot held at world pitch ``swing_foot_pitch``
-    (toe up for heel strike), the stance ankle compliant about its neutral angle (the centre of
-    pressure rolls from heel to toe as the shank rotates over the foot)."""
-    swing_ankle = pd(an["kp_swing"], an["kd_swing"], an["swing_foot_pitch"] - foot_pitch, foot_rate)
-    stance_ankle = pd(an["kp_stance"], an["kd_stance"], -ankle, ankle_rate)
+                 ankle: torch.Tensor, ankle_rate: torch.Tensor, ground: torch.Tensor | float,
+                 an: dict) -> torch.Tensor:
+    """Sagittal ankle torque ``[B, 2]``: the swing foot held at ``swing_foot_pitch`` to the ground
+    (toe up for heel strike), the stance ankle compliant about the angle that keeps the shank
+    upright on that ground (the centre of pressure rolls from heel to toe as the shank rotates
+    over the foot). ``ground`` is the ground's world pitch (0 on flat ground, < 0 uphill)."""
+    swing_ankle = pd(an["kp_swing"], an["kd_swing"], an["swing_foot_pitch"] + ground - foot_pitch, foot_rate)
+    stance_ankle = pd(an["kp_stance"], an["kd_stance"], ground - ankle, ankle_rate)
     return torch.where(swing, swing_ankle, stance_ankle)
 
 
