@@ -27,7 +27,8 @@ from b4lc_torch.envs import make_env
 
 __all__ = ["EPISODE_KEYS", "SUMMARY_KEYS", "FALL_KEYS", "GAIT_KEYS", "HUMAN_WALK", "WALK_BOUNDS", "TABLE1_KEYS",
            "body_weight", "actuator_limits", "rollout_batch",
-           "run_episodes", "summarise", "format_table", "format_gait_report", "walk_violation", "is_walk", "table1_comparison", "format_table1", "write_table1_csv",
+           "run_episodes", "summarise", "format_table", "format_gait_report", "walk_violation", "is_walk",
+           "table1_comparison", "format_table1", "paired_comparison", "format_paired", "write_table1_csv",
            "torch_threads"]
 
 #: Summary means over the episodes that fell only: how they fell (:func:`fitness.end_peak_speed`).
@@ -331,6 +332,69 @@ def format_table1(rows: dict, names: tuple[str, str] = ("before", "after")) -> s
         lines.append(f"{label + ' (' + name + ')':<24}" + "".join(f"{x:>{width}}" for x in cells))
     imp = [("-" if rows["improvement"][k] is None else f"{rows['improvement'][k]:+.1f} %") for k in TABLE1_KEYS]
     lines.append(f"{'improvement':<24}" + "".join(f"{x:>{width}}" for x in imp))
+    return "\n".join(lines)
+
+
+def paired_comparison(before: dict, after: dict, steps: int = 30, keys=TABLE1_KEYS) -> dict:
+    """Per-seed paired comparison of two :func:`summarise` results on the same seeds.
+
+    Per metric of ``keys``: over the seeds where both are defined, ``n``, the mean and std of the
+    differences ``after - before`` (``diff_mean``, ``diff_std``), ``change_pct`` (``diff_mean``
+    relative to the before mean) and the two-sided p-values of the paired t-test (``p_t``) and of
+    Wilcoxon's signed-rank test (``p_wilcoxon``). ``success``: the discordant pairs
+    (``after_only``, ``before_only``: seeds on which only one of the two walked ``steps`` steps
+    without falling) and the exact McNemar
+    p-value (``p_mcnemar``, binomial on the discordant pairs).
+    """
+    from scipy import stats
+
+    b_by_seed = {e["seed"]: e for e in before["episodes"]}
+    pairs = [(b_by_seed[e["seed"]], e) for e in after["episodes"] if e["seed"] in b_by_seed]
+    out = {}
+    for k in keys:
+        d = [(b[k], a[k]) for b, a in pairs if b[k] is not None and a[k] is not None]
+        row = {"n": len(d), "diff_mean": None, "diff_std": None, "change_pct": None, "p_t": None,
+               "p_wilcoxon": None}
+        if d:
+            x = torch.tensor(d, dtype=torch.float64)
+            diff = x[:, 1] - x[:, 0]
+            row.update(diff_mean=float(diff.mean()), diff_std=float(diff.std(unbiased=False)))
+            if float(x[:, 0].mean()):
+                row["change_pct"] = 100.0 * float(diff.mean()) / abs(float(x[:, 0].mean()))
+            if len(d) > 1 and float(diff.std()) > 0:
+                row["p_t"] = _value(torch.tensor(stats.ttest_rel(x[:, 1], x[:, 0]).pvalue))
+                row["p_wilcoxon"] = _value(torch.tensor(stats.wilcoxon(diff.numpy()).pvalue))
+        out[k] = row
+    walked = [(_walked(b, steps), _walked(a, steps)) for b, a in pairs]
+    after_only = sum(1 for b, a in walked if a and not b)
+    before_only = sum(1 for b, a in walked if b and not a)
+    n = after_only + before_only
+    out["success"] = {"n": len(pairs), "after_only": after_only, "before_only": before_only,
+                      "p_mcnemar": float(stats.binomtest(after_only, n, 0.5).pvalue) if n else 1.0}
+    return out
+
+
+def _walked(episode: dict, steps: int) -> bool:
+    return not episode["fell"] and episode["steps"] >= steps
+
+
+def format_paired(rows: dict, names: tuple[str, str] = ("before", "after")) -> str:
+    """A :func:`paired_comparison` as text: one line per metric, then the success pairs."""
+    lines = [f"paired per seed ({names[1]} - {names[0]})"]
+    for k, r in rows.items():
+        if k == "success":
+            continue
+        if r["diff_mean"] is None:
+            lines.append(f"  {k:<28} -")
+            continue
+        change = "-" if r["change_pct"] is None else f"{r['change_pct']:+.1f} %"
+        p_t = "-" if r["p_t"] is None else f"{r['p_t']:.2g}"
+        p_w = "-" if r["p_wilcoxon"] is None else f"{r['p_wilcoxon']:.2g}"
+        lines.append(f"  {k:<28} {r['diff_mean']:+.4g} ± {r['diff_std']:.3g} ({change}, n {r['n']}): "
+                     f"paired t p = {p_t}, Wilcoxon p = {p_w}")
+    s = rows["success"]
+    lines.append(f"  walked: only {names[1]} {s['after_only']}, only {names[0]} {s['before_only']} "
+                 f"of {s['n']} seeds: exact McNemar p = {s['p_mcnemar']:.2g}")
     return "\n".join(lines)
 
 

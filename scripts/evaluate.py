@@ -85,11 +85,16 @@ def main(cfg: DictConfig) -> None:
     out = dict(result, ablate=ablate) if ablate else dict(result)
     if cfg.baseline:
         base_name = preset_path(cfg.baseline)
-        _, before = evaluate(base_name, cfg, cfv)
+        base_cfv = cfv if cfg.baseline_cfv is None else cfv_argument({"cfv": cfg.baseline_cfv, "checkpoint": None})
+        _, before = evaluate(base_name, cfg, base_cfv)
         rows = E.table1_comparison(before, result)
-        print(f"\nbaseline {base_name}: success rate {before['summary']['success_rate']:.2f}")
-        print(E.format_table1(rows, (Path(base_name).stem, Path(name).stem)))
-        out.update(baseline={"controller": base_name, **before}, table1=rows)
+        names = (Path(base_name).stem + ("" if cfg.baseline_cfv is None else f" cfv {cfg.baseline_cfv}"),
+                 Path(name).stem)
+        paired = E.paired_comparison(before, result, steps=cfg.steps)
+        print(f"\nbaseline {names[0]}: success rate {before['summary']['success_rate']:.2f}")
+        print(E.format_table1(rows, names))
+        print(E.format_paired(paired, names))
+        out.update(baseline={"controller": base_name, "cfv": base_cfv, **before}, table1=rows, paired=paired)
     if cfg.output:
         path = to_absolute_path(cfg.output)
         os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
@@ -98,7 +103,7 @@ def main(cfg: DictConfig) -> None:
         print(f"wrote {path}")
         if cfg.baseline:
             csv_path = str(Path(path).with_suffix(".csv"))
-            E.write_table1_csv(out["table1"], csv_path, (Path(base_name).stem, Path(name).stem))
+            E.write_table1_csv(out["table1"], csv_path, names)
             print(f"wrote {csv_path}")
 
 

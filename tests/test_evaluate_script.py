@@ -59,8 +59,11 @@ def test_evaluate_prints_table1_with_baseline(tmp_path):
     proc = run(tmp_path, "episodes=2", "steps=2", "time_limit=2.0", f"output={out}", "cfv=off")
     assert proc.returncode == 0, proc.stderr
     result = json.loads(out.read_text())
-    assert set(result) == {"episodes", "summary", "baseline", "table1"}
+    assert set(result) == {"episodes", "summary", "baseline", "table1", "paired"}
     assert result["baseline"]["controller"] == "hand_tuned"
+    assert set(result["paired"]) == {"ankle_torque_per_cycle", "hip_torque_per_cycle", "velocity_deviation_pct",
+                                     "xcom_deviation_per_cycle", "success"}
+    assert "paired per seed" in proc.stdout and "McNemar" in proc.stdout
     assert set(result["table1"]) == {"before", "after", "improvement"}
     assert "improvement" in proc.stdout and "before (hand_tuned)" in proc.stdout
     csv_rows = (tmp_path / "eval.csv").read_text().splitlines()
@@ -92,3 +95,12 @@ def test_ablation_switches_a_motor_pattern_off_and_names_a_bad_one(tmp_path):
     assert proc.returncode == 2
     lines = [l for l in proc.stderr.splitlines() if l.strip()]
     assert len(lines) == 1 and "ablate" in lines[0] and "'knee'" in lines[0]
+
+
+def test_baseline_cfv_names_the_baselines_cfv(tmp_path):
+    out = tmp_path / "eval.json"
+    proc = run(tmp_path, "episodes=1", "steps=1", "time_limit=1.0", f"output={out}", "cfv=pi",
+               "baseline=hand_tuned", "baseline_cfv=off")
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(out.read_text())
+    assert result["baseline"]["cfv"] == "off" and "hand_tuned cfv off" in proc.stdout

@@ -121,3 +121,29 @@ def test_gait_report_is_summarised_and_printed_beside_the_human_values():
     assert result["summary"]["double_support_fraction"] == pytest.approx(0.2, abs=0.01)
     text = E.format_gait_report(result["summary"])
     assert "double_support_fraction" in text and "0.2-0.24" in text and "BW" in text
+
+
+def episode(seed, fell=False, steps=30, **metrics):
+    row = {"seed": seed, "fell": fell, "steps": steps}
+    row.update({k: metrics.get(k) for k in E.TABLE1_KEYS})
+    return row
+
+
+def test_paired_comparison_per_seed_and_mcnemar():
+    before = {"episodes": [episode(i, ankle_torque_per_cycle=100.0 + i, hip_torque_per_cycle=50.0)
+                           for i in range(10)]}
+    after = {"episodes": [episode(i, fell=i < 2, steps=5 if i < 2 else 30,
+                                  ankle_torque_per_cycle=90.0 + i + 0.1 * (i % 3),
+                                  hip_torque_per_cycle=50.0 if i % 2 else None)
+                          for i in reversed(range(10))]}          # order does not matter: seeds pair
+    rows = E.paired_comparison(before, after)
+    ankle = rows["ankle_torque_per_cycle"]
+    assert ankle["n"] == 10 and ankle["diff_mean"] == pytest.approx(-10 + 0.1 * 9 / 10)
+    assert ankle["change_pct"] == pytest.approx(100 * ankle["diff_mean"] / 104.5)
+    assert ankle["p_t"] < 1e-6 and ankle["p_wilcoxon"] < 0.01
+    hip = rows["hip_torque_per_cycle"]
+    assert hip["n"] == 5 and hip["diff_mean"] == 0.0 and hip["p_t"] is None   # no spread: no test
+    assert rows["velocity_deviation_pct"]["n"] == 0
+    assert rows["success"] == {"n": 10, "after_only": 0, "before_only": 2, "p_mcnemar": pytest.approx(0.5)}
+    text = E.format_paired(rows, ("off", "learned"))
+    assert "learned - off" in text and "McNemar p = 0.5" in text
