@@ -548,3 +548,39 @@ def test_compiled_controller_matches_eager(batch4):
     for k in STATE:
         assert torch.equal(b["next", "b4lc", k].to(a["next", "b4lc", k].dtype), a["next", "b4lc", k]) or \
             torch.allclose(b["next", "b4lc", k].float(), a["next", "b4lc", k].float(), atol=1e-5), k
+
+
+def test_ground_pitch_from_the_soles_flat_on_the_ground(pol, batch4):
+    from b4lc_torch.control.controller import GROUND_TAU
+
+    td = batch4.clone()
+    q = td["joint_pos"]
+    thigh = td["pelvis_rpy"][:, 1:2] + q[:, [2, 8]]
+    q[:, [4, 10]] = -0.1 - thigh - q[:, [3, 9]]          # both soles at world pitch -0.1 (uphill)
+    force = torch.full((4, 4), 200.0)
+    force[3, 1] = force[3, 3] = 0.0                       # robot 3: both toes off: no estimate
+    td["foot_force"] = force
+    td["b4lc", "ground_pitch"] = torch.zeros(4, 1)
+    out = _run(pol, td)
+    g = out["next", "b4lc", "ground_pitch"][:, 0]
+    assert g[:3].tolist() == pytest.approx([-0.1 * DT / GROUND_TAU] * 3, rel=1e-4)
+    assert g[3].item() == 0.0
+
+
+def test_ground_options_follow_the_slope_and_are_off_without_their_keys(batch4):
+    td = batch4.clone()
+    td["b4lc", "ground_pitch"] = torch.full((4, 1), -0.1)
+    flat = load_controller("hand_tuned")
+    config = load_config("hand_tuned")
+    config["ankle"]["c_ground"] = 1.0
+    config["foot_placement"]["c_ground"] = 2.0
+    config["posture"]["c_ground"] = 1.5
+    from b4lc_torch.control import B4LC
+    sloped = B4LC(config)
+    a, b = _run(flat, td)["action"], _run(sloped, td)["action"]
+    assert not torch.equal(a[:, [4, 10]], b[:, [4, 10]])   # ankles follow the ground
+    assert not torch.equal(a[:, [2, 8]], b[:, [2, 8]])     # trunk lean and foot placement (hips)
+    # On flat ground (estimate 0, no sole down to update it) the options change nothing.
+    td["b4lc", "ground_pitch"] = torch.zeros(4, 1)
+    td["foot_force"] = torch.zeros(4, 4)
+    assert torch.equal(_run(flat, td)["action"], _run(sloped, td)["action"])

@@ -57,7 +57,8 @@ PRESET_KEYS = {
     "xcom": ("step_duration",),
     "holds": ("posture", "kp_abdomen", "kd_abdomen", "kp_arm", "kd_arm"),
 }
-OPTIONAL_KEYS = {"knee": ("extend_thigh",)}
+OPTIONAL_KEYS = {"knee": ("extend_thigh",), "foot_placement": ("c_ground",), "posture": ("c_ground",),
+                 "ankle": ("c_ground",)}
 
 
 def check_preset(config: dict) -> None:
@@ -141,6 +142,10 @@ class B4LC(TensorDictModuleBase):
     # -- control step -------------------------------------------------------------------------
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
+        if td.get(("b4lc", "mode"), None) is None:
+            raise KeyError('B4LC: the tensordict has no controller state ("b4lc", "mode"): add the primer, '
+                           'TransformedEnv(env, policy.make_primer()), or set '
+                           'policy.state_spec(env.batch_size).zero() into the reset tensordict')
         return self._step(td)
 
     def control_step(self, td: TensorDictBase) -> TensorDictBase:
@@ -187,6 +192,10 @@ class B4LC(TensorDictModuleBase):
         cyclic = (s["mode"] == M.CYCLIC_WALKING).float()
         ramp = 1.0 - cyclic * (s["mode_time"] / fp["ramp_time"]).clamp(0, 1)
         theta0 = fp["theta0"] + (fp["start_theta0"] - fp["theta0"]) * ramp
+        if fp.get("c_ground") is not None:
+            # Uphill the swing foot meets the ground early, short of its target, and the body
+            # speeds up over it: place it further forward by c_ground rad per rad of incline.
+            theta0 = theta0 - fp["c_ground"] * s["ground_pitch"]
         swing_target = R.foot_placement_target(theta0, fp["c_d"], fp["c_v"], com_f[:, None] - foot_f,
                                                vel_f[:, None])  # [B, 1]
 
@@ -227,7 +236,9 @@ class B4LC(TensorDictModuleBase):
                                                    leg_qd[..., HIP_Z]), torch.zeros_like(thigh))
         # Trunk posture through the supporting hips, cancelling the other hips' reaction torques.
         po = c["posture"]
-        trunk = R.trunk_posture(pitch, roll, yaw, rate, po["pitch_ref"], po)   # [B, 3]
+        # Uphill the trunk leans forward by posture.c_ground rad per rad of incline (and back downhill).
+        pitch_ref = po["pitch_ref"] if po.get("c_ground") is None else po["pitch_ref"] - po["c_ground"] * s["ground_pitch"]
+        trunk = R.trunk_posture(pitch, roll, yaw, rate, pitch_ref, po)   # [B, 3]
         free = torch.stack([swing_hip_x, swing_hip_z, swing_hip_y], -1)                   # [B, 2, 3]
         posture = weight[..., None] * (trunk[:, None, :] - (free * (1 - support)[..., None]).sum(1, keepdim=True))
         hips = posture + free                                                              # [B, 2, 3]
@@ -252,8 +263,10 @@ class B4LC(TensorDictModuleBase):
         initiating = (mode == M.INITIATION).float() * (2 * mode_time / self.modes.shift_time).clamp(0, 1)
         balance_y, balance_x = R.standing_balance(double, initiating, feet_f, feet_l, xcom_f[:, None],
                                                   xcom_l[:, None], self.modes.stance_leg, an)
+        # On a slope the ankle targets follow the ground by ankle.c_ground (1: fully, absent: flat).
+        follow = ground * an["c_ground"] if an.get("c_ground") is not None else 0.0
         ankle_y = R.ankle_reflex(swing, foot_pitch, foot_rate, leg_q[..., ANKLE_Y], leg_qd[..., ANKLE_Y],
-                                 ground, an) + balance_y
+                                 follow, an) + balance_y
         ankle_x = R.foot_roll(side_angle, side_rate, leg_q[..., ANKLE_X], leg_qd[..., ANKLE_X], an)
 
         # Control Forward Velocity at the ankles of legs on the ground, a new action every period.
