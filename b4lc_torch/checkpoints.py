@@ -9,13 +9,14 @@ old one with :func:`os.replace` -- an interrupted save never leaves a half-writt
 Layout (every trainer)::
 
     {"format": "b4lc_torch.trainer_checkpoint", "version": 1,
-     "kind": "pso" | "emrl", "config": {...},   # the run's resolved config
+     "kind": "pso" | "emrl" | "ppo",            # the trainer
+     "config": {...},                           # the run's resolved config
      "iteration": int,                          # completed iterations / updates
      ...}                                       # trainer state (see b4lc_torch.trainers)
 
-EM-RL checkpoints also carry ``"cfv"``: the CFV network's layout (RBF grid, scales) and its
-current mean parameters ``theta``, from which :func:`load_cfv_checkpoint` rebuilds the module
-for the controller's ``cfv`` slot. This module imports only :mod:`torch` and
+EM-RL and PPO checkpoints also carry ``"cfv"``: the CFV network's layout (RBF grid, scales)
+and its current mean parameters ``theta``, from which :func:`load_cfv_checkpoint` rebuilds the
+module for the controller's ``cfv`` slot. This module imports only :mod:`torch` and
 :mod:`b4lc_torch.modules.cfv`, so :mod:`b4lc_torch.control.presets` can import it freely.
 """
 from __future__ import annotations
@@ -30,11 +31,13 @@ from torch import Tensor, nn
 
 from b4lc_torch.modules.cfv import CFVNetwork, RBFBasis
 
-__all__ = ["FORMAT", "VERSION", "CheckpointError", "CFVSlot", "cfv_layout", "cfv_from_layout",
+__all__ = ["FORMAT", "VERSION", "CFV_KINDS", "CheckpointError", "CFVSlot", "cfv_layout", "cfv_from_layout",
            "save_checkpoint", "load_checkpoint", "load_cfv_checkpoint", "to_plain"]
 
 FORMAT = "b4lc_torch.trainer_checkpoint"
 VERSION = 1
+#: Trainer checkpoints that hold a learned CFV reflex.
+CFV_KINDS = ("emrl", "ppo")
 _CFV_KEYS = ("theta", "centers_per_dim", "low", "high", "width_factor", "n_legs", "output_scale",
              "max_torque")
 
@@ -196,10 +199,10 @@ def cfv_from_layout(layout: Mapping[str, Any], where: str = "cfv") -> CFVSlot:
 
 
 def load_cfv_checkpoint(path: str | Path) -> CFVSlot:
-    """The learned CFV reflex of an EM-RL checkpoint, ready for the controller's ``cfv`` slot.
+    """The learned CFV reflex of an EM-RL or PPO checkpoint, ready for the controller's ``cfv`` slot.
 
-    ``path`` is an EM-RL trainer checkpoint (``<run_dir>/checkpoint.pt`` of
-    ``scripts/train.py trainer=emrl``). Returns a :class:`CFVSlot` (an ``nn.Module`` with the
+    ``path`` is an EM-RL or PPO trainer checkpoint (``<run_dir>/checkpoint.pt`` of
+    ``scripts/train.py trainer=emrl`` or ``trainer=ppo``; PPO's mean policy). Returns a :class:`CFVSlot` (an ``nn.Module`` with the
     slot signature ``(state [B,2,3], error [B,1], integral [B,1]) -> [B,2]``) holding the
     current mean policy parameters ``theta``, in eval mode, e.g.
     ``B4LC(load_config(preset), cfv=load_cfv_checkpoint(path))``.
@@ -207,9 +210,9 @@ def load_cfv_checkpoint(path: str | Path) -> CFVSlot:
     Raises :class:`CheckpointError` (one line) for a missing or corrupted file, a checkpoint of
     another trainer (e.g. PSO), or a CFV entry of another layout.
     """
-    ck = load_checkpoint(path, kind="emrl")
+    ck = load_checkpoint(path, kind=CFV_KINDS)
     if "cfv" not in ck:
-        raise CheckpointError(f"{path}: EM-RL checkpoint without a 'cfv' entry")
+        raise CheckpointError(f"{path}: {ck['kind']} checkpoint without a 'cfv' entry")
     slot = cfv_from_layout(ck["cfv"], where=f"{path}: cfv")
     slot.eval()
     return slot

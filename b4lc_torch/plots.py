@@ -108,8 +108,9 @@ def group_returns(d: dict[str, np.ndarray], group: int | None = None) -> dict[st
 
 
 def plot_emrl(csv_path: str | Path, out: str | Path, eval_csv: str | Path | None = None,
-              group: int | None = None) -> Path:
-    """Fig. 7 from ``emrl_episodes.csv`` (+ ``emrl_eval.csv`` if given and present)."""
+              group: int | None = None, title: str = "EM-RL of the CFV reflexes (Fig. 7)") -> Path:
+    """Fig. 7 from ``emrl_episodes.csv`` (+ ``emrl_eval.csv`` if given and present); also the
+    learning curve of ``trainer=ppo`` (``ppo_episodes.csv``, ``ppo_eval.csv``, same columns)."""
     d = read_csv(csv_path)
     g = group_returns(d, group)
     fig, ax = _figure()
@@ -137,7 +138,7 @@ def plot_emrl(csv_path: str | Path, out: str | Path, eval_csv: str | Path | None
         ax.legend(*lines, loc="lower right", fontsize=8)
     ax.set_xlabel("episodes")
     ax.set_ylabel("explored return R (Eq. 11)")
-    ax.set_title("EM-RL of the CFV reflexes (Fig. 7)")
+    ax.set_title(title)
     ax.grid(alpha=0.3)
     return _save(fig, out)
 

@@ -1,4 +1,4 @@
-# Training entry point: `python scripts/train.py [trainer=pso|emrl] [key=value ...]`.
+# Training entry point: `python scripts/train.py [trainer=pso|emrl|ppo] [key=value ...]`.
 # PSO of the motor patterns (Sec. III-B/C, V-A, Fig. 6), then EM-RL of the CFV reflexes (Sec. IV, V-B, Fig. 7).
 defaults:
   - trainer: pso

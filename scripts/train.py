@@ -2,6 +2,7 @@
 
     python scripts/train.py                                   # trainer=pso (configs/trainer/pso.yaml)
     python scripts/train.py trainer=emrl                      # configs/trainer/emrl.yaml
+    python scripts/train.py trainer=ppo                       # configs/trainer/ppo.yaml (torchrl ClipPPOLoss)
     python scripts/train.py trainer=pso seed=1 trainer.iterations=50 run_dir=outputs/pso_try
     python scripts/train.py trainer=pso resume=true           # continue <run_dir>/checkpoint.pt
     python scripts/train.py trainer=pso trainer.export_preset=b4lc_torch/presets/optimized.yaml

@@ -248,9 +248,17 @@ class BipedEnv(EnvBase):
         return TensorDict(views, batch_size=self.batch_size, device=self.device)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        self._torque[:] = tensordict.get("action").detach().cpu().numpy()[:, None]
+        return self.step_robots(tensordict.get("action"))
+
+    def step_robots(self, action: torch.Tensor, moving: np.ndarray | None = None) -> TensorDictBase:
+        """What ``step`` returns, with only the robots of the ``[N]`` mask ``moving`` stepped
+        (default: all). The others keep their state, readings, step count and done flags, and
+        get reward 0: e.g. robots that reached their next CFV decision wait while the others
+        walk on to theirs (:class:`~b4lc_torch.envs.reflex.ReflexEnv`)."""
+        self._torque[:] = action.detach().cpu().numpy()[:, None]
         ended_before = self._ended.copy()
-        diverged = self._advance(~ended_before)
+        held = ended_before if moving is None else ended_before | ~moving
+        diverged = self._advance(~held)
         obs = readings.observe(self._qpos, self._qvel, self._sensordata, self._layout)
         self._steps.update(self._time, obs["foot_force"], obs["foot_pos"])
         for i in np.flatnonzero(diverged):
@@ -259,13 +267,13 @@ class BipedEnv(EnvBase):
                       | readings.fallen(obs["pelvis_pos"], obs["pelvis_rpy"], **self._fall_limits,
                                       ground=self.tasks[0].ground_height(obs["pelvis_pos"][:, 0])))
         if self._stall is not None:
-            terminated |= self._stall.update(self._time, self._qpos[:, 0]) & ~ended_before
+            terminated |= self._stall.update(self._time, self._qpos[:, 0]) & ~held
         truncated = self._time >= self.time_limit - 1e-9
         if self._step_limit is not None:
             truncated |= self._steps.steps >= self._step_limit
         truncated &= ~terminated
         self._terminated, self._ended = terminated, terminated | truncated
-        reward = np.where(diverged | ended_before, 0.0,
+        reward = np.where(diverged | held, 0.0,
                           biped.walking_reward(obs["com_vel"][:, 0], obs["pelvis_rpy"], self._v_ref))
         out = self._observation(obs)
         out.update({"reward": torch.as_tensor(reward, dtype=torch.float32)[:, None],

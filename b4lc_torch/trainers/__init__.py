@@ -1,5 +1,6 @@
 """Trainers of the paper's learning unit: PSO of the motor patterns (:mod:`.pso`, Fig. 6) and
-EM-RL of the CFV reflexes (:mod:`.emrl`, Fig. 7). Entry point: ``scripts/train.py`` (Hydra).
+EM-RL of the CFV reflexes (:mod:`.emrl`, Fig. 7); beside them, PPO of the CFV reflexes with stock
+TorchRL parts (:mod:`.ppo`). Entry point: ``scripts/train.py`` (Hydra).
 
 :func:`make_trainer` / :func:`train` pick the trainer by ``cfg.trainer.name``.
 """
@@ -11,7 +12,7 @@ from b4lc_torch.trainers.base import ConfigError
 
 __all__ = ["ConfigError", "TRAINER_NAMES", "make_trainer", "train"]
 
-TRAINER_NAMES = ("pso", "emrl")
+TRAINER_NAMES = ("pso", "emrl", "ppo")
 
 
 def make_trainer(cfg: Any):
@@ -19,7 +20,7 @@ def make_trainer(cfg: Any):
     try:
         name = cfg["trainer"]["name"]
     except (KeyError, TypeError):
-        raise ConfigError("trainer.name: missing (expected one of ['pso', 'emrl'])") from None
+        raise ConfigError(f"trainer.name: missing (expected one of {list(TRAINER_NAMES)})") from None
     if name == "pso":
         from b4lc_torch.trainers.pso import PSOTrainer
 
@@ -28,6 +29,10 @@ def make_trainer(cfg: Any):
         from b4lc_torch.trainers.emrl import EMRLTrainer
 
         return EMRLTrainer(cfg)
+    if name == "ppo":
+        from b4lc_torch.trainers.ppo import PPOTrainer
+
+        return PPOTrainer(cfg)
     raise ConfigError(f"trainer.name: must be one of {list(TRAINER_NAMES)}, got {name!r}")
 
 

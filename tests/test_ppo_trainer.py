@@ -1,0 +1,86 @@
+"""Tests of ``trainer=ppo`` (b4lc_torch.trainers.ppo): outputs, checkpoint, resume, the learned
+CFV in evaluation, config checks. Budgets are tiny (2 robots, 2 walking steps per episode)."""
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from b4lc_torch.checkpoints import load_cfv_checkpoint
+from b4lc_torch.evaluation import run_episodes
+from b4lc_torch.trainers import ConfigError, make_trainer
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+PPO_TINY = ["trainer=ppo", "trainer.frames_per_batch=48", "trainer.num_envs=2", "trainer.epochs=1",
+            "trainer.minibatch=32", "trainer.steps=2", "trainer.time_limit=4", "trainer.eval_every=1",
+            "trainer.eval_episodes=1", "trainer.base_controller=hand_tuned", "compile=false"]
+
+
+def make_cfg(run_dir: Path, *overrides: str):
+    with initialize_config_dir(config_dir=str(CONFIGS), version_base=None):
+        return compose("train", overrides=[f"run_dir={run_dir}", "progress=false", "logger=csv", *overrides])
+
+
+def read_rows(path: Path) -> list[dict]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.fixture(scope="module")
+def ppo_run(tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("ppo") / "run"
+    trainer = make_trainer(make_cfg(run_dir, *PPO_TINY, "trainer.frames=48"))
+    trainer.train()
+    resumed = make_trainer(make_cfg(run_dir, *PPO_TINY, "trainer.frames=96", "resume=true"))
+    assert resumed.batches_done == 1 and resumed.frames_done == 48
+    torch.testing.assert_close(resumed.net.theta, trainer.net.theta)
+    summary = resumed.train()
+    return run_dir, resumed, summary
+
+
+def test_ppo_run_writes_outputs_and_resumes(ppo_run):
+    run_dir, trainer, summary = ppo_run
+    batches = read_rows(run_dir / "ppo_batches.csv")
+    assert [int(r["update"]) for r in batches] == [0, 1]
+    assert [int(r["frames"]) for r in batches] == [48, 96]
+    assert all(1.0 <= float(r["sigma"]) <= 15.0 for r in batches)
+    assert len(read_rows(run_dir / "ppo_eval.csv")) == 2
+    episodes = read_rows(run_dir / "ppo_episodes.csv")
+    assert episodes and all(float(r["return"]) > 0 and int(float(r["decisions"])) > 0 for r in episodes)
+    assert int(batches[-1]["episodes"]) == len(episodes)
+    assert (run_dir / "fig7_ppo.png").read_bytes()[:4] == b"\x89PNG"
+    assert summary["checkpoint"] == run_dir / "checkpoint.pt"
+
+
+def test_ppo_checkpoint_loads_weights_only_and_in_evaluation(ppo_run):
+    run_dir, trainer, _ = ppo_run
+    ck = torch.load(run_dir / "checkpoint.pt", weights_only=True)
+    assert ck["kind"] == "ppo" and ck["iteration"] == 2 and ck["frames"] == 96
+    slot = load_cfv_checkpoint(run_dir / "checkpoint.pt")
+    assert torch.equal(slot.net.theta.detach(), trainer.net.theta.detach())
+    state = torch.rand(4, 2, 3)
+    torch.testing.assert_close(slot(state, torch.zeros(4, 1), torch.zeros(4, 1)), trainer.net(state))
+    rollout = run_episodes("hand_tuned", "rough", episodes=1, cfv=str(run_dir / "checkpoint.pt"), time_limit=0.1)
+    assert rollout.batch_size[0] == 1  # what scripts/evaluate.py checkpoint= runs
+
+
+def test_ppo_resume_refuses_changed_settings(ppo_run):
+    run_dir, _, _ = ppo_run
+    with pytest.raises(ConfigError, match="trainer.actor_lr"):
+        make_trainer(make_cfg(run_dir, *PPO_TINY, "trainer.actor_lr=0.5", "resume=true"))
+
+
+@pytest.mark.parametrize("overrides,key", [
+    (["trainer=ppo", "trainer.frames_per_batch=10", "trainer.num_envs=4"], r"trainer\.frames_per_batch"),
+    (["trainer=ppo", "trainer.sigma_init=20"], r"trainer\.sigma_init"),
+    (["trainer=ppo", "trainer.gamma=1.5"], r"trainer\.gamma"),
+    (["trainer=ppo", "trainer.critic_cells=[0]"], r"trainer\.critic_cells"),
+    (["trainer=ppo", "+trainer.bogus=1"], r"trainer\.bogus"),
+])
+def test_bad_ppo_config_fails_before_simulating(tmp_path, overrides, key):
+    with pytest.raises(ConfigError, match=key):
+        make_trainer(make_cfg(tmp_path / "run", *overrides))
+    assert not (tmp_path / "run" / "checkpoint.pt").exists()
