@@ -1,14 +1,9 @@
-# B4LC, hand-tuned WALK without flight phases (experimental; not yet the pipeline's baseline).
-# hand_tuned's gait runs: no foot touches the ground in ~40 % of cyclic walking (evaluate.py's
-# "flight"). This preset's reflex gains come from four rounds of scripts/tune_reflexes.py from
-# hand_tuned (CFV off, flat ground, 16 particles, 12 s, --flight-weight 30):
-#   --preset hand_tuned --seeds 2 --iterations 20 --seed 7
-#   --preset <round 1> --seeds 2 --iterations 20 --speed-weight 10 --seed 8
-#   --preset <round 2> --seeds 3 --iterations 15 --speed-weight 10 --seed 9
-#   --preset <round 3> --seeds 4 --iterations 12 --speed-weight 10 --seed 10
-# Measured (CFV off): flat, seeds 0-29: 30/30 walk 30 steps at 1.30 m/s, flight 0.00;
-# 4 cm rough, seeds 1000-1029: 14/30. Motor patterns: hand_tuned's.
-# Sign conventions are those of suites/biped.xml (hip_y > 0 extension, ankle_y > 0 plantar-flexion).
+# B4LC, hand-tuned WALK: no flight phase, double support, a crouched knee (see the README's gait
+# report). Reflex gains, phase switches and motor-pattern amplitudes searched from the previous
+# walk preset with the gait report in the fitness (CFV off, flat ground, 2026-12-17):
+#   python scripts/tune_reflexes.py --preset hand_tuned_walk --particles 20 --seeds 2 --seconds 12
+#     --iterations 25 --seed 2 --cfv off --gait-weight 2 --gains <25 values> --range <9 values>
+# (the full command: docs/experiments.md). Units: s, rad, N, N m, m/s.
 control_timestep: 0.002      # s; must equal the env's control_timestep
 v_ref: 1.2                   # m/s, reference walking speed (paper Section VI-A)
 contact_force: 60.0          # N under heel + toe that counts as ground contact
@@ -19,9 +14,9 @@ modes:
   first_swing_leg: right
 
 phases:
-  propel_angle: 0.25         # rad thigh angle behind the body that starts propulsion
+  propel_angle: 0.1772       # rad thigh angle behind the body that starts propulsion
   max_propulsion: 0.25       # s; propulsion ends by then if the other leg supports
-  min_swing: 0.15            # s before a swing leg may strike the ground
+  min_swing: 0.1613          # s before a swing leg may strike the ground
   lock_margin: 0.05          # rad before the swing target at which heel strike (Lock Hip) begins
   landing_offset: -0.2       # m; contact lands the foot unless it is further than this behind the CoM (see phases.py)
   max_swing: 0.6             # s; ... or after this long in the air (no endless wait on a foot behind the body)
@@ -29,14 +24,14 @@ phases:
 motor_patterns:
   # [T_a1, T_a2, A_a, T_h1, T_h2, A_h]: Leg Propel (ankle) and Active Hip Swing (hip).
   # T1, T2 are fractions of the constant T3; A is a fraction of max_torque (bounds: Eq. (4)).
-  params: [0.3, 0.7, 0.5, 0.2, 0.7, 0.2]
+  params: [0.3, 0.7, 0.4038, 0.2, 0.4937, 0.1722]
   lp_duration: 0.25          # T3 of Leg Propel, s
   ahs_duration: 0.35         # T3 of Active Hip Swing, s
   lp_max_torque: 200.0       # N m (the ankle_y limit)
   ahs_max_torque: 300.0      # N m (the hip_y limit)
 
 posture:                     # trunk pitch / roll / yaw through the supporting hip(s)
-  pitch_ref: -0.0223
+  pitch_ref: 0.0195
   kp_pitch: 901.3
   kd_pitch: 100.0
   kp_roll: 1500.0
@@ -45,15 +40,15 @@ posture:                     # trunk pitch / roll / yaw through the supporting h
   kd_yaw: 15.7
 
 foot_placement:              # swing leg: theta = theta0 + c_d d + c_v v (sagittal); XcoM-based (lateral)
-  theta0: 0.102              # cyclic walking ...
+  theta0: 0.1113             # cyclic walking ...
   start_theta0: 0.2          # ... reached from this value (initiation, first steps)
   ramp_time: 2.0             # s of cyclic walking
-  c_d: -0.0289
-  c_v: 0.332
-  kp: 180.2                  # Lock Hip gains
-  kd: 42.4
+  c_d: -0.0335
+  c_v: 0.2809
+  kp: 209.794                # Lock Hip gains
+  kd: 56.7617
   clearance_angle: 0.0       # rad thigh flexion the swing leg reaches at least (0: off)
-  kp_swing: 144.9            # soft guidance towards the target while Active Hip Swing drives
+  kp_swing: 179.5491         # soft guidance towards the target while Active Hip Swing drives
   kd_swing: 16.4
   lat_offset: 0.0253         # m; lateral placement: swing foot at XcoM + side * lat_offset
   lat_c_v: 0.0               # extra lateral velocity gain (m per m/s) beyond the XcoM's 1/w0
@@ -63,26 +58,26 @@ foot_placement:              # swing leg: theta = theta0 + c_d d + c_v v (sagitt
   kd_yaw: 15.0
 
 knee:
-  acceptance_angle: 0.0757   # knee yields a little in weight acceptance
-  stance_angle: 0.08         # knee locking in stabilization
-  kp_stance: 369.2
-  kd_stance: 40.0
-  propel_angle: 0.40
-  kp_propel: 80.0
-  swing_angle: 1.64          # flexion for foot clearance, then extension before landing
-  kp_swing: 100.0
+  acceptance_angle: 0.1468   # knee yields a little in weight acceptance
+  stance_angle: 0.0686       # knee locking in stabilization
+  kp_stance: 356.1449
+  kd_stance: 43.9444
+  propel_angle: 0.4317
+  kp_propel: 63.5883
+  swing_angle: 1.0912        # flexion for foot clearance, then extension before landing
+  kp_swing: 131.7522
   kd_swing: 8.0
-  extend_after: 0.25         # s after lift-off the knee starts extending ...
-  extend_ramp: 0.12          # ... over this time, to
+  extend_after: 0.1858       # s after lift-off the knee starts extending ...
+  extend_ramp: 0.1486        # ... over this time, to
   landing_angle: 0.05        # (knee extension reflex before landing)
-  kp_extend: 243.5
+  kp_extend: 235.0849
   kd_extend: 20.0
 
 ankle:
-  swing_foot_pitch: 0.0389   # rad world foot pitch in swing (toe up for heel strike)
+  swing_foot_pitch: 0.042    # rad world foot pitch in swing (toe up for heel strike)
   kp_swing: 80.0
   kd_swing: 4.0
-  kp_stance: 147.9           # stance ankle stiffness: the CoP rolls heel to toe
+  kp_stance: 142.5009        # stance ankle stiffness: the CoP rolls heel to toe
   kd_stance: 20.0
   kp_roll: 40.0
   kd_roll: 2.0
