@@ -342,3 +342,33 @@ def plot_push_response(curves: dict, out: str | Path, duration: float | None = N
     axes[0].set_title(title)
     axes[-1].set_xlabel("time from the push start (s)")
     return _save(fig, out)
+
+
+__all__ += ["plot_learning_curves"]
+
+
+def plot_learning_curves(runs: dict[str, str | Path], out: str | Path, group: int | None = None) -> Path:
+    """Learning curves of several CFV training runs in one figure (e.g. ``trainer=emrl`` beside
+    ``trainer=ppo``): per run folder (``{label: run_dir}``) the explored return of Eq. (11) per
+    group of episodes (its ``*_episodes.csv``) above, the mean-policy evaluation return (its
+    ``*_eval.csv``, the same evaluation problem for every trainer) below, against episodes."""
+    fig, (top, bottom) = _figure_rows(2, sharex=True)
+    for (label, run_dir), colour in zip(runs.items(), _RUN_COLOURS):
+        run_dir = Path(run_dir)
+        episodes = sorted(run_dir.glob("*_episodes.csv"))
+        if not episodes:
+            raise FileNotFoundError(f"{run_dir} holds no *_episodes.csv (a trainer=emrl or trainer=ppo run folder)")
+        g = group_returns(read_csv(episodes[0]), group)
+        top.plot(g["episodes"], g["mean"], color=colour, linewidth=1.5, label=label)
+        top.fill_between(g["episodes"], g["min"], g["max"], color=colour, alpha=0.15)
+        evals = sorted(run_dir.glob("*_eval.csv"))
+        e = read_csv(evals[0]) if evals else {}
+        if e.get("episodes") is not None and e["episodes"].size:
+            bottom.plot(e["episodes"], e["return"], color=colour, marker="x", markersize=4, linewidth=1.0,
+                        label=label)
+    top.set_ylabel("explored return (Eq. 11)")
+    top.legend(loc="lower right", fontsize=8)
+    bottom.set_ylabel("mean-policy return")
+    bottom.set_xlabel("episodes")
+    top.set_title("CFV reflex learning: explored and mean-policy returns")
+    return _save(fig, Path(out))

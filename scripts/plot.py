@@ -2,6 +2,7 @@
 
     python scripts/plot.py outputs/pso/seed0            # Fig. 6 from pso.csv -> fig6_pso.png
     python scripts/plot.py outputs/emrl/seed0 --group 10  # Fig. 7, 10 episodes per point
+    python scripts/plot.py outputs/emrl/seed0 outputs/ppo/seed0 --compare docs/cfv_learning.png
 """
 from __future__ import annotations
 
@@ -11,17 +12,22 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from b4lc_torch.plots import plot_run  # noqa: E402
+from b4lc_torch.plots import plot_learning_curves, plot_run  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("run_dir", type=Path, help="run folder holding pso.csv or emrl_episodes.csv")
+    p.add_argument("run_dir", type=Path, nargs="+", help="run folder(s) holding pso.csv, emrl_ or ppo_episodes.csv")
     p.add_argument("--group", type=int, default=None,
                    help="Fig. 7: episodes per point (default: one point per update)")
+    p.add_argument("--compare", type=Path, default=None,
+                   help="PNG path: the learning curves of all the given CFV runs in one figure")
     args = p.parse_args(argv)
     try:
-        paths = plot_run(args.run_dir, group=args.group)
+        if args.compare is not None:
+            paths = [plot_learning_curves({d.name: d for d in args.run_dir}, args.compare, group=args.group)]
+        else:
+            paths = [path for d in args.run_dir for path in plot_run(d, group=args.group)]
     except FileNotFoundError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

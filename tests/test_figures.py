@@ -86,3 +86,23 @@ def test_figures_script_unknown_preset(tmp_path):
     assert proc.returncode == 2
     lines = [l for l in proc.stderr.splitlines() if l.strip()]
     assert len(lines) == 1 and lines[0].startswith("error:") and "no_such_preset" in lines[0]
+
+
+def _write_run(run_dir, prefix, returns):
+    run_dir.mkdir()
+    rows = ["update,episode,return,raw_return"] + [f"{i // 2},{i},{r / 100},{r}" for i, r in enumerate(returns)]
+    (run_dir / f"{prefix}_episodes.csv").write_text("\n".join(rows) + "\n")
+    (run_dir / f"{prefix}_eval.csv").write_text("update,episodes,return\n0,2,100.0\n1,4,150.0\n")
+
+
+def test_learning_curves_of_two_trainers_in_one_figure(tmp_path):
+    from b4lc_torch.plots import plot_learning_curves
+
+    _write_run(tmp_path / "emrl", "emrl", [100, 120, 130, 160])
+    _write_run(tmp_path / "ppo", "ppo", [90, 95, 140, 150])
+    out = plot_learning_curves({"emrl": tmp_path / "emrl", "ppo": tmp_path / "ppo"}, tmp_path / "cmp.png")
+    assert out.is_file() and out.stat().st_size > 1000
+    script = Path(__file__).resolve().parents[1] / "scripts" / "plot.py"
+    proc = subprocess.run([sys.executable, str(script), str(tmp_path / "emrl"), str(tmp_path / "nope"),
+                           "--compare", str(tmp_path / "x.png")], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "nope" in proc.stderr
