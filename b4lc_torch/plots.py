@@ -358,17 +358,33 @@ def plot_learning_curves(runs: dict[str, str | Path], out: str | Path, group: in
         episodes = sorted(run_dir.glob("*_episodes.csv"))
         if not episodes:
             raise FileNotFoundError(f"{run_dir} holds no *_episodes.csv (a trainer=emrl or trainer=ppo run folder)")
+        # An EM-RL exploration runs ``trainer.terrains`` episodes (its run config says how many):
+        # the x axis counts simulated episodes for every trainer.
+        per_row = _episodes_per_row(run_dir)
         g = group_returns(read_csv(episodes[0]), group)
+        g["episodes"] = g["episodes"] * per_row
         top.plot(g["episodes"], g["mean"], color=colour, linewidth=1.5, label=label)
         top.fill_between(g["episodes"], g["min"], g["max"], color=colour, alpha=0.15)
         evals = sorted(run_dir.glob("*_eval.csv"))
         e = read_csv(evals[0]) if evals else {}
         if e.get("episodes") is not None and e["episodes"].size:
-            bottom.plot(e["episodes"], e["return"], color=colour, marker="x", markersize=4, linewidth=1.0,
+            bottom.plot(e["episodes"] * per_row, e["return"], color=colour, marker="x", markersize=4, linewidth=1.0,
                         label=label)
     top.set_ylabel("explored return (Eq. 11)")
     top.legend(loc="lower right", fontsize=8)
     bottom.set_ylabel("mean-policy return")
-    bottom.set_xlabel("episodes")
+    bottom.set_xlabel("simulated episodes")
     top.set_title("CFV reflex learning: explored and mean-policy returns")
     return _save(fig, Path(out))
+
+
+def _episodes_per_row(run_dir: Path) -> int:
+    """Episodes simulated per row of a run's episode log: ``trainer.terrains`` of an EM-RL run
+    (from the run's ``.hydra/config.yaml``), else 1."""
+    import yaml
+
+    config = run_dir / ".hydra" / "config.yaml"
+    if not config.is_file():
+        return 1
+    trainer = (yaml.safe_load(config.read_text()) or {}).get("trainer") or {}
+    return int(trainer.get("terrains") or 1) if trainer.get("name") == "emrl" else 1

@@ -100,6 +100,10 @@ def test_learning_curves_of_two_trainers_in_one_figure(tmp_path):
 
     _write_run(tmp_path / "emrl", "emrl", [100, 120, 130, 160])
     _write_run(tmp_path / "ppo", "ppo", [90, 95, 140, 150])
+    (tmp_path / "emrl" / ".hydra").mkdir()
+    (tmp_path / "emrl" / ".hydra" / "config.yaml").write_text("trainer:\n  name: emrl\n  terrains: 2\n")
+    from b4lc_torch.plots import _episodes_per_row
+    assert _episodes_per_row(tmp_path / "emrl") == 2 and _episodes_per_row(tmp_path / "ppo") == 1
     out = plot_learning_curves({"emrl": tmp_path / "emrl", "ppo": tmp_path / "ppo"}, tmp_path / "cmp.png")
     assert out.is_file() and out.stat().st_size > 1000
     script = Path(__file__).resolve().parents[1] / "scripts" / "plot.py"
