@@ -56,7 +56,9 @@ def parse_args() -> argparse.Namespace:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--repeats", type=int, default=3, help="timed repeats per row; the best counts")
     p.add_argument("--threads", type=int, default=os.cpu_count(), help="'all cores' of (a)")
-    p.add_argument("--no-policy", action="store_true", help="skip row (d)")
+    p.add_argument("--no-policy", action="store_true", help="skip rows (d) and (e)")
+    p.add_argument("--policy-sizes", type=int, nargs="+", default=[32, 128],
+                   help="N of rows (d) and (e), each beside the per-call ceiling (a) at the same N")
     p.add_argument("--control-timestep", type=float, nargs="*", default=[],
                    help="extra (b) rows at N = max(--sizes) with these control steps (s; default 0.002)")
     p.add_argument("--output", default=None, help="also write the rows and ratios to this JSON")
@@ -88,26 +90,26 @@ def row(name, n, threads, env_steps, physics_steps, timing, **extra) -> dict:
 # -- (a) raw mujoco.rollout ---------------------------------------------------------------------
 
 def bench_rollout(task: str, steps: int, nthread: int, seed: int, repeats: int,
-                  per_call: int | None = None) -> dict:
-    """One long rollout of every robot, or (``per_call``) one call per control step of
-    ``per_call`` physics steps, each starting from the last call's states: what any closed-loop
-    env must at least do, with the env's call arguments and no Python around the calls."""
-    envs = [suites.load("biped", task, task_kwargs={"random": seed + i}) for i in range(ROLLOUT_BATCH)]
+                  per_call: int | None = None, batch: int = ROLLOUT_BATCH) -> dict:
+    """One long rollout of every robot (``batch`` of them), or (``per_call``) one call per control
+    step of ``per_call`` physics steps, each starting from the last call's states: what any
+    closed-loop env must at least do, with the env's call arguments and no Python around the calls."""
+    envs = [suites.load("biped", task, task_kwargs={"random": seed + i}) for i in range(batch)]
     for env in envs:
         env.reset()  # standing pose (and, for rough, this robot's terrain in its model)
     models = [env.physics.model.ptr for env in envs]
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     nstate = mujoco.mj_stateSize(models[0], spec)
-    initial = np.empty((ROLLOUT_BATCH, nstate))
+    initial = np.empty((batch, nstate))
     for i, env in enumerate(envs):
         mujoco.mj_getState(models[i], env.physics.data.ptr, initial[i], spec)
-    total = steps // ROLLOUT_BATCH
+    total = steps // batch
     nstep = per_call or total
     calls = total // nstep
-    control = np.zeros((ROLLOUT_BATCH, nstep, models[0].nu))  # skip_checks: no broadcasting
+    control = np.zeros((batch, nstep, models[0].nu))  # skip_checks: no broadcasting
     # Preallocated outputs, so that the timing holds no page faults of fresh arrays.
-    state = np.empty((ROLLOUT_BATCH, nstep, nstate))
-    sensordata = np.empty((ROLLOUT_BATCH, nstep, models[0].nsensordata))
+    state = np.empty((batch, nstep, nstate))
+    sensordata = np.empty((batch, nstep, models[0].nsensordata))
     start = initial.copy()
     datas = [mujoco.MjData(models[0]) for _ in range(nthread)]
     with mj_rollout.Rollout(nthread=nthread if nthread > 1 else 0) as pool:  # persistent pool
@@ -116,13 +118,13 @@ def bench_rollout(task: str, steps: int, nthread: int, seed: int, repeats: int,
             for _ in range(calls):
                 pool.rollout(models, datas, start, control, skip_checks=True, nstep=nstep,
                              initial_warmstart=None, state=state, sensordata=sensordata,
-                             chunk_size=-(-ROLLOUT_BATCH // nthread))
+                             chunk_size=-(-batch // nthread))
                 start[:] = state[:, -1]
         run()  # warm up the pool
         timing = best_time(run, repeats)
     fallen = int((state[:, -1, 1 + 2] < 0.6).sum())  # state = [time, qpos, ...]: pelvis z
     name = "(a) mujoco.rollout" if per_call is None else f"(a) mujoco.rollout, {nstep} steps a call"
-    return row(name, ROLLOUT_BATCH, nthread, calls, ROLLOUT_BATCH * calls * nstep, timing,
+    return row(name, batch, nthread, calls, batch * calls * nstep, timing,
                fallen=fallen)
 
 
@@ -223,6 +225,26 @@ def bench_policy(policy_factory, task: str, n: int, steps: int, seed: int, repea
                timing, fallen=fallen)
 
 
+def bench_control_step(task: str, n: int, steps: int, seed: int, repeats: int) -> dict:
+    """(e) the compiled B4LC control step alone on N robots' observations (no physics): the
+    controller's share of a closed-loop step. Counts the physics steps its control steps stand for."""
+    base = make_env(task, num_envs=n, seed=seed, **NO_EPISODE_END)
+    env, policy = b4lc_factory(True)(base)
+    td = env.reset()
+    env_steps = steps // (n * base.n_substeps)
+
+    def run():
+        with torch.no_grad(), torch_threads(1):
+            for _ in range(env_steps):
+                policy(td)
+
+    run()  # compiles outside the timing
+    timing = best_time(run, repeats)
+    env.close()
+    return row("(e) B4LC control step alone (compiled)", n, 1, env_steps, env_steps * n * base.n_substeps,
+               timing, fallen=0)
+
+
 # -- main ---------------------------------------------------------------------------------------
 
 def markdown(rows: list[dict], ceiling: float) -> str:
@@ -254,10 +276,19 @@ def main():
     rows += [bench_env(args.task, max(args.sizes), args.steps, args.seed, args.repeats, dt)
              for dt in args.control_timestep]
     rows.append(bench_dmcontrol(args.task, args.steps, args.seed, args.repeats))
+    ceilings = {}
     if not args.no_policy:
-        for compile, name in ((True, "(d) env + B4LC (compiled)"), (False, "(d) env + B4LC (eager)")):
-            rows.append(bench_policy(b4lc_factory(compile), args.task, max(args.sizes), args.steps,
-                                     args.seed, args.repeats, name))
+        rows.append(bench_policy(b4lc_factory(False), args.task, max(args.sizes), args.steps, args.seed,
+                                 args.repeats, "(d) env + B4LC (eager)"))
+        for n_pol in args.policy_sizes:
+            ceilings[n_pol] = (per_call if n_pol == ROLLOUT_BATCH else
+                               bench_rollout(args.task, args.steps, args.threads, args.seed, args.repeats,
+                                             per_call=n_substeps, batch=n_pol))
+            if ceilings[n_pol] is not per_call:
+                rows.append(ceilings[n_pol])
+            rows.append(bench_policy(b4lc_factory(True), args.task, n_pol, args.steps, args.seed,
+                                     args.repeats, "(d) env + B4LC (compiled)"))
+            rows.append(bench_control_step(args.task, n_pol, args.steps, args.seed, args.repeats))
 
     a_all = rows[1 if args.threads > 1 else 0]["physics_steps_per_s"]
     b_big = next(r["physics_steps_per_s"] for r in rows
@@ -268,6 +299,10 @@ def main():
     ratios.update({f"{r['config']} / a(all cores)": r["physics_steps_per_s"] / a_all for r in rows
                    if r is per_call or r["config"].startswith(("(d)", "(b) make_env,"))})
     ratios[f"b(N={n}) / a({n_substeps} steps a call)"] = b_big / per_call["physics_steps_per_s"]
+    for r in rows:  # the closed loop against the per-call ceiling at its own N
+        if r["config"] == "(d) env + B4LC (compiled)":
+            ratios[f"d(N={r['N']}) / a({n_substeps} steps a call, N={r['N']})"] = (
+                r["physics_steps_per_s"] / ceilings[r["N"]]["physics_steps_per_s"])
     print(markdown(rows, a_all))
     for k, v in ratios.items():
         print(f"{k}: {v:.2f}")
