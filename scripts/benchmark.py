@@ -296,7 +296,7 @@ def main():
     c = next(r["physics_steps_per_s"] for r in rows if r["config"].startswith("(c)"))
     n = max(args.sizes)
     ratios = {f"b(N={n}) / a(all cores)": b_big / a_all, f"b(N={n}) / c": b_big / c}
-    ratios.update({f"{r['config']} / a(all cores)": r["physics_steps_per_s"] / a_all for r in rows
+    ratios.update({f"{r['config']} N={r['N']} / a(all cores)": r["physics_steps_per_s"] / a_all for r in rows
                    if r is per_call or r["config"].startswith(("(d)", "(b) make_env,"))})
     ratios[f"b(N={n}) / a({n_substeps} steps a call)"] = b_big / per_call["physics_steps_per_s"]
     for r in rows:  # the closed loop against the per-call ceiling at its own N
