@@ -508,11 +508,13 @@ def foot_down(td: TensorDictBase, force: float = LOAD_THRESHOLD, debounce: float
                         for b in range(loaded.shape[0])])
 
 
-def stance_runs(td: TensorDictBase, force: float = LOAD_THRESHOLD) -> list[list[tuple[int, int, int]]]:
+def stance_runs(td: TensorDictBase, force: float = LOAD_THRESHOLD,
+                down: torch.Tensor | None = None) -> list[list[tuple[int, int, int]]]:
     """Per robot the complete stances ``(start, end, leg)``: runs of rows ``[start, end)`` in which
     the foot is loaded, bounded on both sides by unloaded rows of cyclic walking (a stance cut by
-    the start of cyclic walking or the episode end is incomplete and left out)."""
-    rows, loaded = _gait_rows(td), foot_down(td, force)
+    the start of cyclic walking or the episode end is incomplete and left out). ``down``: the
+    :func:`foot_down` mask if already computed."""
+    rows, loaded = _gait_rows(td), foot_down(td, force) if down is None else down
     out = []
     for b in range(rows.shape[0]):
         stances = []
@@ -524,14 +526,15 @@ def stance_runs(td: TensorDictBase, force: float = LOAD_THRESHOLD) -> list[list[
     return out
 
 
-def swing_runs(td: TensorDictBase, force: float = LOAD_THRESHOLD) -> list[list[tuple[int, int, int]]]:
+def swing_runs(td: TensorDictBase, force: float = LOAD_THRESHOLD,
+               stances: list | None = None) -> list[list[tuple[int, int, int]]]:
     """Per robot the complete swings ``(start, end, leg)``: the unloaded rows between two stances
-    of the same leg (:func:`stance_runs`)."""
+    of the same leg (:func:`stance_runs`, or ``stances`` if already computed)."""
     out = []
-    for stances in stance_runs(td, force):
+    for per_robot in stance_runs(td, force) if stances is None else stances:
         swings = []
         for leg in range(2):
-            own = [(s, e) for s, e, l in stances if l == leg]
+            own = [(s, e) for s, e, l in per_robot if l == leg]
             swings += [(e0, s1, leg) for (_, e0), (s1, _) in zip(own[:-1], own[1:])]
         out.append(sorted(swings))
     return out
@@ -542,16 +545,18 @@ def _mean_over(values: list[list[float]]) -> torch.Tensor:
     return torch.tensor([sum(v) / len(v) if v else float("nan") for v in values], dtype=torch.float32)
 
 
-def double_support_fraction(td: TensorDictBase, force: float = LOAD_THRESHOLD) -> torch.Tensor:
+def double_support_fraction(td: TensorDictBase, force: float = LOAD_THRESHOLD,
+                            down: torch.Tensor | None = None) -> torch.Tensor:
     """``[B]`` share of cyclic walking with both feet loaded (human walking ≈ 0.2)."""
-    both = foot_down(td, force).all(-1)
+    both = (foot_down(td, force) if down is None else down).all(-1)
     return _masked_mean(both.to(torch.float32), _gait_rows(td))
 
 
-def stance_fraction(td: TensorDictBase, force: float = LOAD_THRESHOLD) -> torch.Tensor:
+def stance_fraction(td: TensorDictBase, force: float = LOAD_THRESHOLD,
+                    down: torch.Tensor | None = None) -> torch.Tensor:
     """``[B]`` loaded time / stride time per leg, the mean of both legs over cyclic walking
     (human walking ≈ 0.6; a run < 0.5)."""
-    share = foot_down(td, force).to(torch.float32)
+    share = (foot_down(td, force) if down is None else down).to(torch.float32)
     rows = _gait_rows(td)
     return 0.5 * (_masked_mean(share[..., 0], rows) + _masked_mean(share[..., 1], rows))
 
@@ -580,12 +585,14 @@ def step_length(td: TensorDictBase) -> torch.Tensor:
     return _mean_over(lengths)
 
 
-def peak_grf_bw(td: TensorDictBase, body_weight: float, force: float = LOAD_THRESHOLD) -> torch.Tensor:
+def peak_grf_bw(td: TensorDictBase, body_weight: float, force: float = LOAD_THRESHOLD,
+                stances: list | None = None) -> torch.Tensor:
     """``[B]`` mean over complete stances of the peak normal force under the stance foot, in body
     weights (human walking: two peaks of ≈ 1.1-1.2; running ≈ 2.5-3)."""
     load = _foot_load(td)
-    peaks = [[float(load[b, s:e, leg].max()) / body_weight for s, e, leg in stances]
-             for b, stances in enumerate(stance_runs(td, force))]
+    stances = stance_runs(td, force) if stances is None else stances
+    peaks = [[float(load[b, s:e, leg].max()) / body_weight for s, e, leg in per_robot]
+             for b, per_robot in enumerate(stances)]
     return _mean_over(peaks)
 
 
@@ -593,20 +600,23 @@ def _knee(td: TensorDictBase) -> torch.Tensor:
     return td.get(("next", "joint_pos"))[..., list(KNEE_COLUMNS)]
 
 
-def stance_knee_flexion(td: TensorDictBase, force: float = LOAD_THRESHOLD) -> torch.Tensor:
+def stance_knee_flexion(td: TensorDictBase, force: float = LOAD_THRESHOLD,
+                        stances: list | None = None) -> torch.Tensor:
     """``[B]`` mean over complete stances of the peak knee flexion (rad) in the first half of the
     stance (the weight-acceptance knee flexion of human gait, ≈ 0.26-0.35 rad)."""
     knee = _knee(td)
-    peaks = [[float(knee[b, s:s + max(1, (e - s) // 2), leg].max()) for s, e, leg in stances]
-             for b, stances in enumerate(stance_runs(td, force))]
+    stances = stance_runs(td, force) if stances is None else stances
+    peaks = [[float(knee[b, s:s + max(1, (e - s) // 2), leg].max()) for s, e, leg in per_robot]
+             for b, per_robot in enumerate(stances)]
     return _mean_over(peaks)
 
 
-def swing_knee_flexion(td: TensorDictBase, force: float = LOAD_THRESHOLD) -> torch.Tensor:
+def swing_knee_flexion(td: TensorDictBase, force: float = LOAD_THRESHOLD,
+                       swings: list | None = None) -> torch.Tensor:
     """``[B]`` mean over complete swings of the peak knee flexion (rad) in swing (human ≈ 1.05-1.13)."""
     knee = _knee(td)
-    peaks = [[float(knee[b, s:e, leg].max()) for s, e, leg in swings]
-             for b, swings in enumerate(swing_runs(td, force))]
+    swings = swing_runs(td, force) if swings is None else swings
+    peaks = [[float(knee[b, s:e, leg].max()) for s, e, leg in per_robot] for b, per_robot in enumerate(swings)]
     return _mean_over(peaks)
 
 
@@ -621,15 +631,18 @@ def pelvis_excursion(td: TensorDictBase) -> torch.Tensor:
 
 
 def gait_report(td: TensorDictBase, body_weight: float) -> TensorDict:
-    """The gait-report measures ``[B]`` (see :data:`b4lc_torch.evaluation.GAIT_KEYS`)."""
+    """The gait-report measures ``[B]`` (see :data:`b4lc_torch.evaluation.GAIT_KEYS`); the
+    debounced contacts and the stances and swings found in them are computed once for all."""
+    down = foot_down(td)
+    stances = stance_runs(td, down=down)
     return TensorDict({
         "flight_fraction": flight_fraction(td),
-        "double_support_fraction": double_support_fraction(td),
-        "stance_fraction": stance_fraction(td),
+        "double_support_fraction": double_support_fraction(td, down=down),
+        "stance_fraction": stance_fraction(td, down=down),
         "step_time": step_time(td),
         "step_length": step_length(td),
-        "peak_grf_bw": peak_grf_bw(td, body_weight),
-        "stance_knee_flexion": stance_knee_flexion(td),
-        "swing_knee_flexion": swing_knee_flexion(td),
+        "peak_grf_bw": peak_grf_bw(td, body_weight, stances=stances),
+        "stance_knee_flexion": stance_knee_flexion(td, stances=stances),
+        "swing_knee_flexion": swing_knee_flexion(td, swings=swing_runs(td, stances=stances)),
         "pelvis_excursion": pelvis_excursion(td),
     }, batch_size=td.batch_size[:1])
