@@ -37,7 +37,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 from b4lc_torch import evaluation as E  # noqa: E402
 from b4lc_torch.control import B4LC, load_config  # noqa: E402
 from b4lc_torch.control.presets import make_cfv, write_preset  # noqa: E402
-from b4lc_torch.fitness import episode_mask, fell, walking_steps  # noqa: E402
+from b4lc_torch.fitness import episode_mask, fell, flight_fraction, mean_speed, walking_steps  # noqa: E402
 from b4lc_torch.optim import ParticleSwarm, make_inertia  # noqa: E402
 
 GAINS = [
@@ -92,11 +92,12 @@ def evaluate(base: dict, gains: torch.Tensor, seeds: int, seconds: float, seed: 
     x = td["next", "com"][..., 0]
     distance = (x.gather(1, last[:, None])[:, 0] - x[:, 0]).clamp(max=policy.v_ref * (seconds - 1.0))
     success = ((walking_steps(td) >= 30) & ~fell(td)).float()
-    episodes = E.summarise(td, seed=seed, v_ref=policy.v_ref)["episodes"]
-    flight = torch.tensor([1.0 if e["flight_fraction"] is None else e["flight_fraction"] for e in episodes])
-    speed_error = torch.tensor([policy.v_ref if e["mean_speed"] is None else abs(e["mean_speed"] - policy.v_ref)
-                                for e in episodes])
-    gait = torch.tensor([E.walk_violation(e) for e in episodes]) if gait_weight else torch.zeros(len(episodes))
+    flight = flight_fraction(td).nan_to_num(1.0)  # no cyclic walking: as bad as all flight
+    speed_error = (mean_speed(td, first_step=5, last_step=30) - policy.v_ref).abs().nan_to_num(policy.v_ref)
+    gait = torch.zeros_like(distance)
+    if gait_weight:  # the gait report only when it is weighed (it loops over every stance)
+        episodes = E.summarise(td, seed=seed, v_ref=policy.v_ref)["episodes"]
+        gait = torch.tensor([E.walk_violation(e) for e in episodes], dtype=distance.dtype)
     fitness = (distance + 10.0 * success - flight_weight * flight - speed_weight * speed_error
                - gait_weight * gait)
     return fitness.view(len(gains), seeds).mean(1).double()
