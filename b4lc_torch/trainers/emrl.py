@@ -156,32 +156,40 @@ class EMRLSettings:
         max_episodes = None
         if t.get("max_episodes") is not None:
             max_episodes = check_int(t, "max_episodes", ge=num_best)
-        centers, low, high, width = _check_rbf(t.get("rbf"))
-        base = t.get("base_controller")
-        if not isinstance(base, str) or not base:
-            raise ConfigError(f"trainer.base_controller: must be a preset name or .yaml path, got {base!r}")
-        opt_int = {k: (None if t.get(k) is None else check_int(t, k, ge=1))
-                   for k in ("plot_group", "num_threads", "memory_updates")}
         workers = 1 if t.get("workers") is None else check_int(t, "workers", ge=1)
         terrains = 1 if t.get("terrains") is None else check_int(t, "terrains", ge=1)
         return cls(
             episodes=episodes, K=K, num_best=num_best,
             explore_scale=check_float(t, "explore_scale", gt=0.0),
             decay=check_float(t, "decay", gt=0.0, le=1.0), min_scale=check_float(t, "min_scale", gt=0.0),
-            max_episodes=max_episodes, reward_gain=check_float(t, "reward_gain", gt=0.0),
-            centers_per_dim=centers, low=low, high=high, width_factor=width,
-            output_scale=check_float(t, "output_scale", gt=0.0),
-            max_torque=check_float(t, "max_torque", gt=0.0, none_ok=True),
-            init_std=check_float(t, "init_std", ge=0.0), max_height=check_float(t, "max_height", ge=0.0),
-            steps=check_int(t, "steps", ge=1), time_limit=check_float(t, "time_limit", gt=0.0),
-            base_controller=resolve_base_controller(base), eval_every=check_int(t, "eval_every", ge=0),
-            eval_episodes=check_int(t, "eval_episodes", ge=1),
+            max_episodes=max_episodes,
             converge_tol=check_float(t, "converge_tol", gt=0.0, none_ok=True) if "converge_tol" in t else None,
             converge_patience=check_int(t, "converge_patience", ge=1) if "converge_patience" in t else 20,
             common_terrain=bool(t.get("common_terrain", False)), relative_to=relative_to,
             workers=workers, terrains=terrains,
-            density=terrain.DENSITY if t.get("density") is None else check_float(t, "density", gt=0.0),
-            **opt_int)
+            memory_updates=None if t.get("memory_updates") is None else check_int(t, "memory_updates", ge=1),
+            **cfv_task_settings(t, max_torque_optional=True))
+
+
+def cfv_task_settings(t: Mapping[str, Any], max_torque_optional: bool) -> dict[str, Any]:
+    """The checked settings every CFV trainer (EM-RL, PPO) shares: the CFV network (``rbf``,
+    ``output_scale``, ``max_torque``, ``init_std``), reward (14)'s gain, the training ground and
+    episodes, the base controller, evaluation and plotting."""
+    centers, low, high, width = _check_rbf(t.get("rbf"))
+    base = t.get("base_controller")
+    if not isinstance(base, str) or not base:
+        raise ConfigError(f"trainer.base_controller: must be a preset name or .yaml path, got {base!r}")
+    return dict(
+        reward_gain=check_float(t, "reward_gain", gt=0.0),
+        centers_per_dim=centers, low=low, high=high, width_factor=width,
+        output_scale=check_float(t, "output_scale", gt=0.0),
+        max_torque=check_float(t, "max_torque", gt=0.0, none_ok=max_torque_optional),
+        init_std=check_float(t, "init_std", ge=0.0), max_height=check_float(t, "max_height", ge=0.0),
+        density=terrain.DENSITY if t.get("density") is None else check_float(t, "density", gt=0.0),
+        steps=check_int(t, "steps", ge=1), time_limit=check_float(t, "time_limit", gt=0.0),
+        base_controller=resolve_base_controller(base), eval_every=check_int(t, "eval_every", ge=0),
+        eval_episodes=check_int(t, "eval_episodes", ge=1),
+        **{k: (None if t.get(k) is None else check_int(t, k, ge=1)) for k in ("plot_group", "num_threads")})
 
 
 def _check_rbf(rbf: Any) -> tuple[tuple[int, ...], tuple[float, ...], tuple[float, ...], float]:

@@ -60,10 +60,8 @@ from b4lc_torch.trainers.emrl import (
     EVAL_STREAM,
     TRAIN_STREAM,
     ReflexProblem,
-    _check_rbf,
-    resolve_base_controller,
+    cfv_task_settings,
 )
-from suites import terrain
 
 log = logging.getLogger("b4lc_torch.train")
 
@@ -142,11 +140,6 @@ class PPOSettings:
         sigma = {k: check_float(t, k, gt=0.0) for k in ("sigma_init", "sigma_min", "sigma_max")}
         if not sigma["sigma_min"] <= sigma["sigma_init"] <= sigma["sigma_max"]:
             raise ConfigError(f"trainer.sigma_init: must lie in [sigma_min, sigma_max], got {sigma}")
-        base = t.get("base_controller")
-        if not isinstance(base, str) or not base:
-            raise ConfigError(f"trainer.base_controller: must be a preset name or .yaml path, got {base!r}")
-        centers, low, high, width = _check_rbf(t.get("rbf"))
-        opt_int = {k: (None if t.get(k) is None else check_int(t, k, ge=1)) for k in ("plot_group", "num_threads")}
         return cls(
             frames=check_int(t, "frames", ge=1), frames_per_batch=per_batch, num_envs=num_envs,
             epochs=check_int(t, "epochs", ge=1), minibatch=check_int(t, "minibatch", ge=1),
@@ -154,14 +147,7 @@ class PPOSettings:
             gamma=check_float(t, "gamma", gt=0.0, le=1.0), lmbda=check_float(t, "lmbda", ge=0.0, le=1.0),
             clip_epsilon=check_float(t, "clip_epsilon", gt=0.0), entropy_coeff=check_float(t, "entropy_coeff", ge=0.0),
             critic_coeff=check_float(t, "critic_coeff", ge=0.0), max_grad_norm=check_float(t, "max_grad_norm", gt=0.0),
-            **sigma, critic_cells=tuple(int(c) for c in cells), reward_gain=check_float(t, "reward_gain", gt=0.0),
-            centers_per_dim=centers, low=low, high=high, width_factor=width,
-            output_scale=check_float(t, "output_scale", gt=0.0), max_torque=check_float(t, "max_torque", gt=0.0),
-            init_std=check_float(t, "init_std", ge=0.0), max_height=check_float(t, "max_height", ge=0.0),
-            density=terrain.DENSITY if t.get("density") is None else check_float(t, "density", gt=0.0),
-            steps=check_int(t, "steps", ge=1), time_limit=check_float(t, "time_limit", gt=0.0),
-            base_controller=resolve_base_controller(base), eval_every=check_int(t, "eval_every", ge=0),
-            eval_episodes=check_int(t, "eval_episodes", ge=1), **opt_int)
+            **sigma, critic_cells=tuple(int(c) for c in cells), **cfv_task_settings(t, max_torque_optional=False))
 
 
 class PPOTrainer:
