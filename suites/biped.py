@@ -95,7 +95,10 @@ class Physics(mujoco.Physics):
     def readings(self) -> dict[str, np.ndarray]:
         """Every observation of :func:`suites.readings.observe` for this robot."""
         d = self.data
-        return readings.observe(d.qpos, d.qvel, d.sensordata, self._layout())
+        if getattr(self, "_packed_readings", None) is None:
+            nq, nv = self.model.nq, self.model.nv
+            self._packed_readings = readings.PackedReadings(self._layout(), 0, nq, nq + nv)
+        return readings.observe(d.qpos, d.qvel, d.sensordata, self._layout(), self._packed_readings)
 
     def com_position(self) -> np.ndarray:
         return self._layout()(self.data.sensordata, "com")

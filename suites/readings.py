@@ -63,12 +63,82 @@ def xcom(com: np.ndarray, com_vel: np.ndarray, omega0: float = OMEGA0) -> np.nda
     return com + com_vel / omega0
 
 
+#: The readings of :func:`observe`, in order, and their widths.
+READINGS = {
+    "joint_pos": 21, "joint_vel": 21, "pelvis_pos": 3, "pelvis_rpy": 3, "pelvis_vel": 3,
+    "pelvis_angvel": 3, "torso_rpy": 3, "torso_angvel": 3, "com": 3, "com_vel": 3, "xcom": 3,
+    "foot_pos": 6, "foot_vel": 6, "foot_force": 4,
+}
+# Where each copied reading comes from: ("qpos" | "qvel", first index) or the sensors it joins.
+_SOURCES = {
+    "joint_pos": ("qpos", 7), "joint_vel": ("qvel", 6), "pelvis_pos": ("qpos", 0),
+    "pelvis_vel": ("qvel", 0), "pelvis_angvel": ("pelvis_angvel",), "torso_angvel": ("torso_angvel",),
+    "com": ("com",), "com_vel": ("com_vel",), "foot_pos": ("sole_left", "sole_right"),
+    "foot_vel": ("sole_vel_left", "sole_vel_right"),
+    "foot_force": ("heel_left", "toe_left", "heel_right", "toe_right"),
+}
+
+
+class PackedReadings:
+    """Every reading of :func:`observe` side by side in one row per robot (the order of
+    :data:`READINGS`), gathered from one *source* row per robot that holds ``qpos``, ``qvel`` and
+    ``sensordata`` at the columns ``qpos_at``, ``qvel_at``, ``sensor_at``.
+
+    :meth:`gather` is one ``np.take`` of every copied reading, the ``extra`` source columns
+    (name -> column, e.g. the time of a MuJoCo state row, placed after the readings) and the two
+    orientation quaternions (placed last, ``spare`` columns), then the roll-pitch-yaw and the
+    XcoM computed in place. ``slices[name]`` is a reading's (or extra's) place in that row.
+    """
+
+    def __init__(self, layout: SensorLayout, qpos_at: int, qvel_at: int, sensor_at: int,
+                 extra: dict[str, int] | None = None):
+        base = {"qpos": qpos_at, "qvel": qvel_at}
+        columns, self.slices = [], {}
+        for name, dim in READINGS.items():
+            src = _SOURCES.get(name)
+            if src is None:  # computed below; any column will do
+                cols = [qpos_at] * dim
+            elif src[0] in base:
+                cols = list(range(base[src[0]] + src[1], base[src[0]] + src[1] + dim))
+            else:
+                cols = [sensor_at + c for n in src for c in range(layout.slices[n].start, layout.slices[n].stop)]
+            assert len(cols) == dim, name
+            self.slices[name] = slice(len(columns), len(columns) + dim)
+            columns += cols
+        for name, col in (extra or {}).items():
+            self.slices[name] = slice(len(columns), len(columns) + 1)
+            columns.append(col)
+        self.width = len(columns)
+        torso = layout.slices["torso_quat"]
+        columns += list(range(qpos_at + 3, qpos_at + 7)) + list(range(sensor_at + torso.start, sensor_at + torso.stop))
+        self.index = np.asarray(columns, dtype=np.intp)
+        self.spare = self.index.size - self.width
+
+    def gather(self, source: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """``[..., width + spare]`` float64: the readings (and extras) of the ``[..., ncolumns]``
+        source rows, then the spare columns (scratch: the quaternions)."""
+        out = np.take(source, self.index, axis=-1, out=out, mode="clip")  # clip: no buffering
+        s = self.slices
+        # One conversion for both orientations (pelvis from qpos, torso from its sensor).
+        rpy = quat_to_rpy(out[..., self.width:].reshape(*out.shape[:-1], 2, 4))
+        out[..., s["pelvis_rpy"]] = rpy[..., 0, :]
+        out[..., s["torso_rpy"]] = rpy[..., 1, :]
+        out[..., s["xcom"]] = xcom(out[..., s["com"]], out[..., s["com_vel"]])
+        return out
+
+    def split(self, row: np.ndarray) -> dict[str, np.ndarray]:
+        """The readings of gathered rows by name (views of ``row``)."""
+        return {name: row[..., self.slices[name]] for name in READINGS}
+
+
 def observe(qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray,
-            layout: SensorLayout) -> dict[str, np.ndarray]:
+            layout: SensorLayout, packed: PackedReadings | None = None) -> dict[str, np.ndarray]:
     """All observations of the biped, each ``[..., dim]``; the keys of the env's observation spec.
 
-    Every value is a fresh array, never a view of the arguments: the suite passes MuJoCo's live
-    ``qpos`` / ``qvel``, and dm_control requires that consecutive observations share no memory.
+    Every value is a view of one fresh array, never of the arguments: the suite passes MuJoCo's
+    live ``qpos`` / ``qvel``, and dm_control requires that consecutive observations share no
+    memory. ``packed``: the :class:`PackedReadings` of a ``[qpos | qvel | sensordata]`` row
+    (built here if not given).
 
     * ``joint_pos`` / ``joint_vel`` [21]: the actuated joints in actuator order (``JOINTS``).
     * ``pelvis_pos`` [3], ``pelvis_rpy`` [3], ``pelvis_vel`` [3] (world), ``pelvis_angvel`` [3] (world).
@@ -77,26 +147,9 @@ def observe(qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray,
     * ``foot_pos`` [6], ``foot_vel`` [6]: sole centre of the left then right foot.
     * ``foot_force`` [4]: normal contact force (N) under heel and toe, left then right.
     """
-    com = layout(sensordata, "com")
-    com_vel = layout(sensordata, "com_vel")
-    # One conversion for both orientations (pelvis from qpos, torso from its sensor).
-    rpy = quat_to_rpy(np.stack([qpos[..., 3:7], layout(sensordata, "torso_quat")], axis=-2))
-    return {
-        "joint_pos": qpos[..., 7:].copy(),
-        "joint_vel": qvel[..., 6:].copy(),
-        "pelvis_pos": qpos[..., 0:3].copy(),
-        "pelvis_rpy": rpy[..., 0, :],
-        "pelvis_vel": qvel[..., 0:3].copy(),
-        "pelvis_angvel": layout(sensordata, "pelvis_angvel"),
-        "torso_rpy": rpy[..., 1, :],
-        "torso_angvel": layout(sensordata, "torso_angvel"),
-        "com": com,
-        "com_vel": com_vel,
-        "xcom": xcom(com, com_vel),
-        "foot_pos": layout(sensordata, "sole_left", "sole_right"),
-        "foot_vel": layout(sensordata, "sole_vel_left", "sole_vel_right"),
-        "foot_force": layout(sensordata, "heel_left", "toe_left", "heel_right", "toe_right"),
-    }
+    nq, nv = qpos.shape[-1], qvel.shape[-1]
+    packed = PackedReadings(layout, 0, nq, nq + nv) if packed is None else packed
+    return packed.split(packed.gather(np.concatenate([qpos, qvel, sensordata], axis=-1)))
 
 
 def fallen(pelvis_pos: np.ndarray, pelvis_rpy: np.ndarray, *, max_pitch: float,

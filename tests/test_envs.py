@@ -139,6 +139,23 @@ def test_partial_reset(env3):
     assert torch.isfinite(nxt["joint_pos"]).all() and not nxt["done"].any()
 
 
+def test_reset_leaves_the_last_step_outputs_alone():
+    """A (partial) reset restarts robots without rewriting the done flags a step returned."""
+    env = make_env("walk", 2, seed=0)
+    td = env.reset()
+    for _ in range(600):  # zero torques: a robot falls within ~0.7 s
+        nxt, td = step(env, td)
+        if nxt["done"].any():
+            break
+    flags = {k: nxt[k].clone() for k in ("terminated", "truncated", "done")}
+    assert flags["terminated"].any()
+    td.set("_reset", nxt["done"].clone())
+    env.reset(td)
+    for key, value in flags.items():
+        assert torch.equal(nxt[key], value), key
+    env.close()
+
+
 def test_time_limit_truncates():
     env = make_env("walk", 2, time_limit=0.01)
     td = env.reset()

@@ -143,11 +143,18 @@ class BipedEnv(EnvBase):
                                                             task0.step_limit)
         self._stall = None if task0.stall is None else readings.StallDetector(num_envs, *task0.stall)
         n, nstate, k = num_envs, mujoco.mj_stateSize(model, _STATE), self.n_substeps
-        self._state = np.zeros((n, nstate))
-        self._sensordata = np.zeros((n, model.nsensordata))
+        # One row per robot: its state (time, qpos, qvel), then its sensordata; one gather of
+        # these rows reads every observation (``step_count``, not in the rows, is written after).
+        self._rows = np.zeros((n, nstate + model.nsensordata))
+        self._state, self._sensordata = self._rows[:, :nstate], self._rows[:, nstate:]
         self._time = self._state[:, 0]
         self._qpos = self._state[:, 1:1 + model.nq]
-        self._qvel = self._state[:, 1 + model.nq:1 + model.nq + model.nv]
+        self._qvel_columns = slice(1 + model.nq, 1 + model.nq + model.nv)
+        self._qvel = self._state[:, self._qvel_columns]
+        self._packed = readings.PackedReadings(self._layout, 1, 1 + model.nq, nstate,
+                                               extra={"time": 0, "step_count": 0})
+        assert list(self._packed.slices) == list(OBS_DIMS)
+        self._obs_dims = list(OBS_DIMS.values())
         # Rollout buffers: controls held over the k physics steps, states and sensors of each.
         self._ctrl = np.zeros((n, k, mujoco.mj_stateSize(model, _CTRL)))
         self._torque = self._ctrl[..., :model.nu]
@@ -158,8 +165,9 @@ class BipedEnv(EnvBase):
         self._states_out = np.zeros((n, k, nstate))
         self._sensors_out = np.zeros((n, k, model.nsensordata))
         self._attached = np.zeros(n, dtype=bool)
-        self._ended = np.zeros(n, dtype=bool)  # done and not reset since: no longer simulated
-        self._terminated = np.zeros(n, dtype=bool)
+        # Done and not reset since (no longer simulated), and how it ended. Written in place (an
+        # attribute set on this nn.Module costs more than the copy), never shared with outputs.
+        self._ended, self._terminated = np.zeros((2, n), dtype=bool)
         self._steps = readings.StepCounter(n)
         self.num_threads = threads = min(num_threads or os.cpu_count() or 1, n)
         # One thread: the calling thread steps (no pool to wake up).
@@ -208,8 +216,10 @@ class BipedEnv(EnvBase):
     def _advance(self, active: np.ndarray) -> np.ndarray:
         """Steps the ``active`` robots by ``control_timestep`` (one rollout call for all of them);
         returns the ``[N]`` mask of diverged simulations."""
-        self._applied[:] = 0.0  # a robot never handed out has no forces but the push
-        for i in np.flatnonzero(self._attached):
+        attached = np.flatnonzero(self._attached)
+        if attached.size or self.push_force is not None:
+            self._applied[:] = 0.0  # a robot never handed out has no forces but the push
+        for i in attached:
             self._read_physics(i)
         if self.push_force is not None:
             self._xfrc[self._pushing(), :, self._pelvis, :3] += self.push_force
@@ -219,7 +229,7 @@ class BipedEnv(EnvBase):
         if m == 0:
             return diverged
         every = m == len(active)
-        start = self._state if every else self._state[idx]
+        start = np.ascontiguousarray(self._state) if every else self._state[idx]
         with np.errstate(invalid="ignore"):
             expected = start[:, 0] + self.n_substeps * self._models[0].opt.timestep
         self._rollout.rollout(self._models if every else [self._models[i] for i in idx],
@@ -228,24 +238,27 @@ class BipedEnv(EnvBase):
                               initial_warmstart=None, state=self._states_out[:m],
                               sensordata=self._sensors_out[:m],
                               chunk_size=-(-m // len(self._thread_datas)))
-        self._state[idx] = self._states_out[:m, -1]
-        self._sensordata[idx] = self._sensors_out[:m, -1]
+        new = self._states_out[:m, -1]
+        if every:
+            self._state[:], self._sensordata[:] = new, self._sensors_out[:, -1]
+        else:
+            self._state[idx], self._sensordata[idx] = new, self._sensors_out[:m, -1]
         # MuJoCo resets a diverging simulation (time restarts) and the rollout stops there.
-        new = self._state[idx]
         diverged[idx] = (~(np.abs(new[:, 0] - expected) < 1e-6) | ~np.isfinite(new).all(-1)
-                         | (np.abs(self._qvel[idx]).max(-1) > MAX_SPEED))
-        for i in np.flatnonzero(self._attached):
+                         | (np.abs(new[:, self._qvel_columns]).max(-1) > MAX_SPEED))
+        for i in attached:
             self._write_physics(i)
         return diverged
 
-    def _observation(self, obs: dict[str, np.ndarray] | None = None) -> TensorDict:
-        if obs is None:
-            obs = readings.observe(self._qpos, self._qvel, self._sensordata, self._layout)
-        obs["time"] = self._time[:, None]
-        obs["step_count"] = self._steps.steps[:, None]
-        packed = torch.from_numpy(np.concatenate([obs[k] for k in OBS_DIMS], axis=-1, dtype=np.float32))
-        views = dict(zip(OBS_DIMS, packed.split(list(OBS_DIMS.values()), dim=-1)))
-        return TensorDict(views, batch_size=self.batch_size, device=self.device)
+    def _observation(self, row: np.ndarray | None = None, **entries: torch.Tensor) -> TensorDict:
+        """The observations of the gathered ``row`` (default: gathered now), one float32 buffer,
+        in a TensorDict with ``entries``."""
+        if row is None:
+            row = self._packed.gather(self._rows)
+        row[:, self._packed.slices["step_count"]] = self._steps.steps[:, None]
+        packed = torch.from_numpy(row[:, :self._packed.width].astype(np.float32))
+        entries.update(zip(OBS_DIMS, packed.split(self._obs_dims, dim=-1)))
+        return TensorDict(entries, batch_size=self.batch_size, device=self.device)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         return self.step_robots(tensordict.get("action"))
@@ -259,7 +272,8 @@ class BipedEnv(EnvBase):
         ended_before = self._ended.copy()
         held = ended_before if moving is None else ended_before | ~moving
         diverged = self._advance(~held)
-        obs = readings.observe(self._qpos, self._qvel, self._sensordata, self._layout)
+        row = self._packed.gather(self._rows)
+        obs = self._packed.split(row)
         self._steps.update(self._time, obs["foot_force"], obs["foot_pos"])
         for i in np.flatnonzero(diverged):
             self._suite_envs[i].physics.diverged = True
@@ -272,15 +286,21 @@ class BipedEnv(EnvBase):
         if self._step_limit is not None:
             truncated |= self._steps.steps >= self._step_limit
         truncated &= ~terminated
-        self._terminated, self._ended = terminated, terminated | truncated
+        done = terminated | truncated
+        self._terminated[:], self._ended[:] = terminated, done
         reward = np.where(diverged | held, 0.0,
                           biped.walking_reward(obs["com_vel"][:, 0], obs["pelvis_rpy"], self._v_ref))
-        out = self._observation(obs)
-        out.update({"reward": torch.as_tensor(reward, dtype=torch.float32)[:, None],
-                    "terminated": torch.as_tensor(terminated)[:, None],
-                    "truncated": torch.as_tensor(truncated)[:, None],
-                    "done": torch.as_tensor(terminated | truncated)[:, None]})
-        return out
+        return self._observation(row, reward=torch.from_numpy(reward.astype(np.float32))[:, None],
+                                 terminated=torch.from_numpy(terminated)[:, None],
+                                 truncated=torch.from_numpy(truncated)[:, None],
+                                 done=torch.from_numpy(done)[:, None])
+
+    def _step_proc_data(self, next_tensordict_out: TensorDictBase) -> TensorDictBase:
+        # _step already returns the reward and every done key in their specs' shapes and dtypes:
+        # EnvBase's completion of missing done keys and reshaping of the reward has nothing to do.
+        if self.run_type_checks:
+            return super()._step_proc_data(next_tensordict_out)
+        return next_tensordict_out
 
     def _reset(self, tensordict: TensorDictBase | None = None) -> TensorDictBase:
         mask = None if tensordict is None else tensordict.get("_reset", None)
@@ -292,10 +312,8 @@ class BipedEnv(EnvBase):
         if self._stall is not None:
             self._stall.reset(mask)
         self._ended[mask] = self._terminated[mask] = False
-        out = self._observation()
         false = torch.zeros(*self.batch_size, 1, dtype=torch.bool)
-        out.update({"terminated": false, "truncated": false.clone(), "done": false.clone()})
-        return out
+        return self._observation(terminated=false, truncated=false.clone(), done=false.clone())
 
     def _set_seed(self, seed: int | None) -> None:
         seed = 0 if seed is None else int(seed)
