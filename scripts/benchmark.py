@@ -10,11 +10,13 @@ fallen robots keep being simulated (a reset would time resets, not steps).
     (a) mujoco.rollout.Rollout(nthread=...)  batch of 32, 1 thread and all cores: the ceiling;
                                              and on all cores called once per control step, as a
                                              closed loop must: the ceiling of any env at that step
-    (b) make_env(task, num_envs=N)           env.step + step_mdp, as a training loop does; with
-                                             --control-timestep also at that coarser control step
+    (b) make_env(task, num_envs=N)           env.step_and_maybe_reset, as TorchRL's collectors
+                                             step an env; with --control-timestep also at that
+                                             coarser control step
     (c) DMControlWrapper(suites.load(...))   one robot, stepped serially
     (d) env + controller in the loop         bench_policy: the hand-tuned B4LC, torch.compile'd and
-                                             eager (--no-policy skips it)
+                                             eager (--no-policy skips it), then step_and_maybe_reset
+    (e) the B4LC control step alone          the compiled controller on N robots' observations
 
 Usage:  python scripts/benchmark.py --steps 64000 --sizes 1 8 32 --task walk --output bench.json
         [--control-timestep 0.01 0.025]
@@ -33,7 +35,6 @@ import numpy as np
 import torch
 from mujoco import rollout as mj_rollout
 from torchrl.envs import DMControlWrapper
-from torchrl.envs.utils import step_mdp
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 import suites  # noqa: E402
@@ -131,10 +132,11 @@ def bench_rollout(task: str, steps: int, nthread: int, seed: int, repeats: int,
 # -- (b) the project's batched env --------------------------------------------------------------
 
 def step_loop(env, td, action, env_steps: int):
-    """What a training loop does: write the action, ``env.step``, ``step_mdp``; no resets."""
+    """What a collector does: write the action, ``env.step_and_maybe_reset`` (the step and
+    TorchRL's cached ``step_mdp``; no episode ends here, so no resets)."""
     for _ in range(env_steps):
         td.set("action", action)
-        td = step_mdp(env.step(td))
+        _, td = env.step_and_maybe_reset(td)
     return td
 
 
@@ -185,24 +187,25 @@ def bench_dmcontrol(task: str, steps: int, seed: int, repeats: int) -> dict:
 # -- (d) HOOK: env + controller in the loop -----------------------------------------------------
 
 def b4lc_factory(compile: bool):
-    """The policy of row (d): the hand-tuned B4LC, its state primer on the env."""
+    """The policy of row (d): the hand-tuned B4LC on the env, and the reset that adds its zero
+    (standing) state, as ``evaluation.rollout_batch`` runs it (no primer transform in the loop)."""
     def factory(env):
-        from torchrl.envs import TransformedEnv
         from b4lc_torch.control import load_controller
         policy = load_controller("hand_tuned", compile=compile)
-        return TransformedEnv(env, policy.make_primer()), policy
+        return env, policy, lambda: env.reset().update(policy.state_spec(env.batch_size).zero())
     return factory
 
 
 def bench_policy(policy_factory, task: str, n: int, steps: int, seed: int, repeats: int,
                  name: str = "(d) env + policy") -> dict:
-    """(d) ``policy_factory(env) -> (env, policy)``; steps ``policy`` then the env, no resets.
+    """(d) ``policy_factory(env) -> (env, policy, reset)``; steps ``policy`` then
+    ``env.step_and_maybe_reset``, no episode ends.
 
     Throughput still counts physics steps, so that (d) / (b) at the same N is the controller's cost.
     """
     base = make_env(task, num_envs=n, seed=seed, **NO_EPISODE_END)
     n_substeps = base.n_substeps
-    env, policy = policy_factory(base)
+    env, policy, reset = policy_factory(base)
     env_steps = steps // (n * n_substeps)
     box = {}
 
@@ -210,13 +213,17 @@ def bench_policy(policy_factory, task: str, n: int, steps: int, seed: int, repea
         td = box["td"]
         with torch.no_grad(), torch_threads(1):
             for _ in range(env_steps):
-                td = step_mdp(env.step(policy(td)))
+                _, td = env.step_and_maybe_reset(policy(td))
         box["td"] = td
 
     def setup():
-        box["td"] = env.reset()
+        # Two steps compile a torch.compile'd policy for the reset's and the steps' tensordicts
+        # outside the timing (the latter also carry the last action); the robots restart below.
+        box["td"] = reset()
         with torch.no_grad(), torch_threads(1):
-            policy(box["td"].clone())  # compiles a torch.compile'd policy outside the timing
+            for _ in range(2):
+                _, box["td"] = env.step_and_maybe_reset(policy(box["td"]))
+        box["td"] = reset()
 
     timing = best_time(run, repeats, setup=setup)
     fallen = int((box["td"]["pelvis_pos"][:, 2] < 0.6).sum())
@@ -229,8 +236,8 @@ def bench_control_step(task: str, n: int, steps: int, seed: int, repeats: int) -
     """(e) the compiled B4LC control step alone on N robots' observations (no physics): the
     controller's share of a closed-loop step. Counts the physics steps its control steps stand for."""
     base = make_env(task, num_envs=n, seed=seed, **NO_EPISODE_END)
-    env, policy = b4lc_factory(True)(base)
-    td = env.reset()
+    env, policy, reset = b4lc_factory(True)(base)
+    td = reset()
     env_steps = steps // (n * base.n_substeps)
 
     def run():
