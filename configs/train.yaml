@@ -11,6 +11,9 @@ overwrite: false                          # allow starting over in a run_dir tha
 logger: auto                              # TorchRL logger mirror: auto (tensorboard if importable, else csv) | tensorboard | csv | none
 progress: true                            # tqdm progress bar
 compile: true                             # torch.compile the controller (~20x faster control steps, ~30 s to compile)
+ray:                                      # trainer.backend=ray (PSO, EM-RL): where the Ray actors run
+  address: null                           # null: start a local Ray on this machine; auto: join the cluster this
+                                          #   machine is a node of (ray start --head / --address=...); or <head ip>:6379
 
 hydra:
   run:

@@ -22,13 +22,14 @@ import numpy as np
 
 from b4lc_torch.checkpoints import load_checkpoint, to_plain
 from b4lc_torch.control.presets import PRESET_SUFFIXES, preset_path
+from b4lc_torch.workers import check_ray_address
 
 log = logging.getLogger("b4lc_torch.train")
 
 CHECKPOINT_NAME = "checkpoint.pt"
 #: Top-level (non-trainer) keys of a training config and their defaults.
 RUN_DEFAULTS = {"seed": 0, "run_dir": None, "resume": False, "overwrite": False,
-                "logger": "auto", "progress": True, "compile": False}
+                "logger": "auto", "progress": True, "compile": False, "ray": {"address": None}}
 LOGGER_TYPES = ("auto", "tensorboard", "csv", "none")
 
 
@@ -117,6 +118,13 @@ def split_config(cfg: Any, trainer_keys: Iterable[str], name: str) -> tuple[dict
         if not isinstance(run[key], bool):
             _fail(key, "must be true or false", run[key])
     check_choice(run, "logger", LOGGER_TYPES, prefix="")
+    if not isinstance(run["ray"], dict) or set(run["ray"]) - {"address"}:
+        _fail("ray", "must be a section with one key, address", run["ray"])
+    try:
+        check_ray_address(run["ray"].get("address"))
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+    run["ray"] = {"address": run["ray"].get("address")}
     trainer = dict(cfg["trainer"])
     if trainer.get("name") != name:
         _fail("trainer.name", f"must be {name!r} for this trainer", trainer.get("name"))

@@ -48,6 +48,7 @@ from b4lc_torch.trainers.base import (
     CHECKPOINT_NAME,
     ConfigError,
     RunLogger,
+    check_choice,
     check_float,
     check_floats,
     check_int,
@@ -57,7 +58,7 @@ from b4lc_torch.trainers.base import (
     resolve_preset,
     open_run,
 )
-from b4lc_torch.workers import RobotWorkers, default_threads
+from b4lc_torch.workers import BACKENDS, default_threads, make_workers
 from suites import terrain
 
 log = logging.getLogger("b4lc_torch.train")
@@ -69,9 +70,9 @@ EMRL_KEYS = ("name", "episodes", "K", "num_best", "explore_scale", "decay", "min
              "max_episodes", "memory_updates", "reward_gain", "rbf", "output_scale", "max_torque",
              "init_std", "max_height", "steps", "time_limit", "base_controller", "eval_every",
              "eval_episodes", "plot_group", "num_threads", "converge_tol", "converge_patience",
-             "common_terrain", "relative_to", "workers", "terrains", "density")
+             "common_terrain", "relative_to", "workers", "backend", "terrains", "density")
 EMRL_MUTABLE = ("episodes", "eval_every", "eval_episodes", "plot_group", "num_threads",
-                "converge_tol", "converge_patience", "workers")
+                "converge_tol", "converge_patience", "workers", "backend")
 #: ``trainer.relative_to``: the reference of a common-terrain return.
 RELATIVE_TO = ("mean_policy", "explorations")
 RBF_KEYS = ("centers_per_dim", "low", "high", "width_factor")
@@ -127,6 +128,7 @@ class EMRLSettings:
     common_terrain: bool = False
     relative_to: str = "mean_policy"
     workers: int = 1
+    backend: str = "local"
     terrains: int = 1
     density: float = terrain.DENSITY
 
@@ -139,7 +141,7 @@ class EMRLSettings:
         check_keys(t, EMRL_KEYS)
         optional = ("max_episodes", "memory_updates", "plot_group", "num_threads", "max_torque",
                     "converge_tol", "converge_patience", "common_terrain", "relative_to", "workers",
-                    "terrains", "density")
+                    "backend", "terrains", "density")
         if not isinstance(t.get("common_terrain", False), bool):
             raise ConfigError(f"trainer.common_terrain: must be true or false, got {t['common_terrain']!r}")
         relative_to = t.get("relative_to") or "mean_policy"
@@ -167,6 +169,7 @@ class EMRLSettings:
             converge_patience=check_int(t, "converge_patience", ge=1) if "converge_patience" in t else 20,
             common_terrain=bool(t.get("common_terrain", False)), relative_to=relative_to,
             workers=workers, terrains=terrains,
+            backend=check_choice(t, "backend", BACKENDS) if t.get("backend") is not None else "local",
             memory_updates=None if t.get("memory_updates") is None else check_int(t, "memory_updates", ge=1),
             **cfv_task_settings(t, max_torque_optional=True))
 
@@ -215,13 +218,15 @@ class ReflexProblem:
 
     ``run(theta, seed)`` runs ``len(theta)`` robots, robot ``b`` with CFV parameters
     ``theta[b]`` (``theta=None``: ``n`` robots with the network's mean ``theta``). ``workers`` > 1
-    splits the robots over that many processes (:class:`~b4lc_torch.workers.RobotWorkers`),
-    each stepping its share on ``num_threads`` threads (default: the cores shared out).
+    (or ``backend="ray"``) splits the robots over that many processes or Ray actors
+    (:func:`~b4lc_torch.workers.make_workers`), each stepping its share on ``num_threads``
+    threads (default: the cores shared out; one per Ray actor).
     """
 
     def __init__(self, controller_config: dict, slot: CFVSlot, *, steps: int, time_limit: float,
                  max_height: float, reward_gain: float, num_threads: int | None = None,
-                 compile: bool = False, workers: int = 1, density: float = terrain.DENSITY):
+                 compile: bool = False, workers: int = 1, density: float = terrain.DENSITY,
+                 backend: str = "local", ray_address: str | None = None):
         from b4lc_torch.fitness import FITNESS_KEYS, episode_mask, fell, walking_steps, xcom_return
 
         self._metrics, self._keys = (episode_mask, fell, walking_steps, xcom_return), FITNESS_KEYS
@@ -229,13 +234,12 @@ class ReflexProblem:
         self.dt = float(controller_config["control_timestep"])
         self.steps, self.time_limit, self.max_height, self.density = steps, time_limit, max_height, density
         self.reward_gain, self.num_threads = reward_gain, num_threads
-        self.workers = None
-        if workers > 1:
-            self.workers = RobotWorkers(functools.partial(
-                ReflexProblem, controller_config, slot, steps=steps, time_limit=time_limit,
-                max_height=max_height, reward_gain=reward_gain, density=density,
-                num_threads=num_threads or default_threads(workers), compile=compile), workers)
-        else:
+        self.workers = make_workers(functools.partial(
+            ReflexProblem, controller_config, slot, steps=steps, time_limit=time_limit,
+            max_height=max_height, reward_gain=reward_gain, density=density,
+            num_threads=num_threads or default_threads(workers, backend), compile=compile),
+            workers, backend, ray_address, setting="trainer.workers")
+        if self.workers is None:
             self.policy = B4LC(controller_config, cfv=slot, compile=compile)
 
     def run(self, theta: torch.Tensor | None, seed: int, n: int | None = None,
@@ -310,7 +314,8 @@ class EMRLTrainer:
         self.problem = ReflexProblem(self.base_config, self.slot, steps=s.steps, time_limit=s.time_limit,
                                      max_height=s.max_height, density=s.density, reward_gain=s.reward_gain,
                                      num_threads=s.num_threads, compile=self.run["compile"],
-                                     workers=s.workers)
+                                     workers=s.workers, backend=s.backend,
+                                     ray_address=self.run["ray"]["address"])
         history = None
         if ck is not None:
             self.loss.load_state_dict(ck["loss"])

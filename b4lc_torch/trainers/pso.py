@@ -58,7 +58,7 @@ from b4lc_torch.trainers.base import (
     make_progress,
     open_run,
 )
-from b4lc_torch.workers import RobotWorkers, default_threads
+from b4lc_torch.workers import BACKENDS, default_threads, make_workers
 
 log = logging.getLogger("b4lc_torch.train")
 
@@ -68,9 +68,9 @@ __all__ = ["PSO_KEYS", "PSOSettings", "MotorPatternProblem", "PSOTrainer", "epis
 PSO_KEYS = ("name", "n_particles", "iterations", "switch_iteration", "w_global", "w_local", "c1",
             "c2", "vmax_fraction", "bound_handling", "k1", "k2", "k3", "k4", "k5", "v_ref", "bounds",
             "steps", "time_limit", "base_controller", "export_preset", "num_threads",
-            "episodes_per_particle", "reevaluate_best", "workers", "final_validation")
+            "episodes_per_particle", "reevaluate_best", "workers", "backend", "final_validation")
 #: Settings a resumed run may change (the rest must match the checkpoint).
-PSO_MUTABLE = ("iterations", "export_preset", "num_threads", "workers", "final_validation")
+PSO_MUTABLE = ("iterations", "export_preset", "num_threads", "workers", "backend", "final_validation")
 VALIDATION_STREAM = 1  # episode_seed stream of the final validation (iterations use stream 0)
 PSO_COLUMNS = (["iteration", "best_so_far", "mean", "min", "max", "std", "iteration_best",
                 "n_finite", "inertia", "mean_walking_steps", "max_walking_steps", "fell",
@@ -109,12 +109,13 @@ class PSOSettings:
     workers: int = 1
     k5: float = 0.0
     final_validation: int = 0
+    backend: str = "local"
 
     @classmethod
     def from_config(cls, t: Mapping[str, Any]) -> PSOSettings:
         check_keys(t, PSO_KEYS)
         optional = ("export_preset", "num_threads", "episodes_per_particle", "reevaluate_best",
-                    "workers", "k5", "final_validation")
+                    "workers", "k5", "final_validation", "backend")
         missing = [k for k in PSO_KEYS if k not in t and k not in optional]
         if missing:
             raise ConfigError(f"trainer.{missing[0]}: missing setting")
@@ -145,6 +146,7 @@ class PSOSettings:
             reevaluate_best=(check_int(t, "reevaluate_best", ge=0)
                              if t.get("reevaluate_best") is not None else 0),
             workers=check_int(t, "workers", ge=1) if t.get("workers") is not None else 1,
+            backend=check_choice(t, "backend", BACKENDS) if t.get("backend") is not None else "local",
             k5=check_float(t, "k5", ge=0.0) if t.get("k5") is not None else 0.0,
             final_validation=(check_int(t, "final_validation", ge=0)
                               if t.get("final_validation") is not None else 0))
@@ -201,14 +203,17 @@ class MotorPatternProblem:
         episodes: episodes per particle (different initial-state noise); the fitness terms are
             their means. 1 is the paper's protocol; more keeps a lucky episode from becoming
             the swarm's best.
-        workers: processes the robots are split over (:class:`~b4lc_torch.workers.RobotWorkers`;
-            1: this process). Each worker steps its share on ``num_threads`` threads (default:
-            the cores shared out).
+        workers: processes the robots are split over (1 with the ``local`` backend: this
+            process). Each worker steps its share on ``num_threads`` threads (default: the cores
+            shared out; one per Ray actor).
+        backend: ``local`` (a process pool here) or ``ray`` (Ray actors, of a local Ray or of
+            the cluster at ``ray_address``): :func:`~b4lc_torch.workers.make_workers`.
     """
 
     def __init__(self, controller_config: dict, *, steps: int, time_limit: float,
                  weights: tuple[float, ...], v_ref: float, num_threads: int | None = None,
-                 task: str = "walk", compile: bool = False, episodes: int = 1, workers: int = 1):
+                 task: str = "walk", compile: bool = False, episodes: int = 1, workers: int = 1,
+                 backend: str = "local", ray_address: str | None = None):
         from b4lc_torch.fitness import FITNESS_KEYS, fitness  # fails here, before any simulation
 
         self._fitness, self._keys = fitness, FITNESS_KEYS
@@ -216,13 +221,11 @@ class MotorPatternProblem:
         self.steps, self.time_limit, self.weights, self.v_ref = steps, time_limit, weights, v_ref
         self.num_threads, self.task, self.episodes = num_threads, task, int(episodes)
         self.dt = float(controller_config["control_timestep"])
-        self.workers = None
-        if workers > 1:
-            self.workers = RobotWorkers(functools.partial(
-                MotorPatternProblem, controller_config, steps=steps, time_limit=time_limit,
-                weights=weights, v_ref=v_ref, num_threads=num_threads or default_threads(workers),
-                task=task, compile=compile), workers)
-        else:
+        self.workers = make_workers(functools.partial(
+            MotorPatternProblem, controller_config, steps=steps, time_limit=time_limit,
+            weights=weights, v_ref=v_ref, num_threads=num_threads or default_threads(workers, backend),
+            task=task, compile=compile), workers, backend, ray_address, setting="trainer.workers")
+        if self.workers is None:
             self.policy = B4LC(controller_config, cfv=None, compile=compile)
 
     def evaluate(self, positions: torch.Tensor, seed: int) -> TensorDict:
@@ -317,7 +320,8 @@ class PSOTrainer:
         self.problem = MotorPatternProblem(self.base_config, steps=s.steps, time_limit=s.time_limit,
                                            weights=(s.k1, s.k2, s.k3, s.k4, s.k5), v_ref=s.v_ref,
                                            num_threads=s.num_threads, compile=self.run["compile"],
-                                           episodes=s.episodes_per_particle, workers=s.workers)
+                                           episodes=s.episodes_per_particle, workers=s.workers,
+                                           backend=s.backend, ray_address=self.run["ray"]["address"])
         history = None
         if ck is not None:
             self.searcher.load_state_dict(ck["searcher"])

@@ -35,6 +35,8 @@ plot_group: 8              # Fig. 7: episodes per point (null: one point per upd
 num_threads: null          # env stepping threads (null: all cores, shared out among the workers)
 workers: 2                 # processes the robots are split over (1: this process); 2 on 2 cores:
                            #   one's control step overlaps the other's physics, ~20 % faster
+backend: local             # local: the workers are processes here; ray: Ray actors (one CPU each) of a
+                           #   local Ray or of the cluster at ray.address (see README, Run it on a cluster)
 terrains: 2                # episodes (terrains) per exploration theta_k, returns averaged (1: the paper)
 common_terrain: true       # true: the K episodes of an update share their terrains, returns taken
                            #   relative to a reference on them (the paper: false, raw returns)

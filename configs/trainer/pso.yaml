@@ -40,3 +40,5 @@ export_preset: null        # also write the result here, e.g. b4lc_torch/presets
 num_threads: null          # env stepping threads (null: all cores, shared out among the workers)
 workers: 2                 # processes the robots are split over (1: this process); 2 on 2 cores:
                            #   one's control step overlaps the other's physics, ~20 % faster
+backend: local             # local: the workers are processes here; ray: Ray actors (one CPU each) of a
+                           #   local Ray or of the cluster at ray.address (see README, Run it on a cluster)
