@@ -16,7 +16,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from tensordict.utils import NestedKey
 from torchrl.envs import EnvBase
 
@@ -26,8 +26,8 @@ from b4lc_torch.control.presets import load_controller
 from b4lc_torch.envs import make_env
 
 __all__ = ["EPISODE_KEYS", "SUMMARY_KEYS", "FALL_KEYS", "GAIT_KEYS", "HUMAN_WALK", "WALK_BOUNDS", "TABLE1_KEYS",
-           "body_weight", "actuator_limits", "rollout_batch",
-           "run_episodes", "summarise", "format_table", "format_gait_report", "walk_violation", "is_walk",
+           "body_weight", "actuator_limits", "rollout_batch", "EpisodeProblem", "evaluate_episodes",
+           "run_episodes", "summarise", "episode_metrics", "summarise_metrics", "format_table", "format_gait_report", "walk_violation", "is_walk",
            "table1_comparison", "format_table1", "paired_comparison", "format_paired", "write_table1_csv",
            "torch_threads"]
 
@@ -179,6 +179,70 @@ def run_episodes(controller: B4LC | str | Path = "hand_tuned", task: str = "walk
                          **kwargs)
 
 
+class EpisodeProblem:
+    """Evaluation episodes of a task, for :func:`evaluate_episodes` in this process or on workers
+    (:func:`b4lc_torch.workers.make_workers`: a picklable ``functools.partial`` of this class).
+
+    :meth:`robot_metrics` runs ``n`` robots seeded ``seed`` (:func:`run_episodes` with this
+    problem's task, ``steps``, ``time_limit``, ``max_height`` and env kwargs) and returns their
+    :func:`episode_metrics`; controllers are loaded once per (preset, cfv, ablation).
+    """
+
+    def __init__(self, task: str = "walk", steps: int | None = 30, time_limit: float = 40.0,
+                 max_height: float | None = None, compile: bool = False, **env_kwargs):
+        self.task, self.steps, self.time_limit, self.max_height = task, steps, time_limit, max_height
+        self.compile, self.env_kwargs = compile, env_kwargs
+        self._controllers = {}
+
+    def controller(self, name: B4LC | str | Path, cfv: str | None = None, ablate: Sequence[str] = ()) -> B4LC:
+        if isinstance(name, B4LC):
+            return name
+        key = (str(name), cfv, tuple(ablate))
+        if key not in self._controllers:
+            self._controllers[key] = load_controller(name, cfv=cfv, compile=self.compile,
+                                                     ablate_units=list(ablate))
+        return self._controllers[key]
+
+    def robot_metrics(self, seed: int, n: int, controller: B4LC | str | Path = "hand_tuned",
+                      cfv: str | None = None, ablate: Sequence[str] = (), push_force=None,
+                      push_time=0.0, push_duration: float = 0.2) -> TensorDict:
+        """``[n]`` :func:`episode_metrics`, plus ``pushed`` [n] with a push (``push_force`` N,
+        ``push_time`` s after each robot's cyclic walking starts, one value or ``[n]``,
+        :class:`~b4lc_torch.perturbations.CyclicPush`)."""
+        from b4lc_torch.perturbations import CyclicPush
+
+        policy = self.controller(controller, cfv, ablate)
+        push = None if push_force is None else CyclicPush(push_force, push_time, push_duration)
+        td = run_episodes(policy, task=self.task, episodes=n, seed=seed, steps=self.steps,
+                          time_limit=self.time_limit, max_height=self.max_height, on_step=push,
+                          **self.env_kwargs)
+        out = episode_metrics(td, steps=30 if self.steps is None else self.steps, v_ref=policy.v_ref)
+        if push is not None:
+            out.set("pushed", push.pushed)
+        return out
+
+
+def evaluate_episodes(controller: B4LC | str | Path, episodes: int, seed: int = 0, *, cfv: str | None = None,
+                      ablate: Sequence[str] = (), push: dict | None = None, workers=None,
+                      **problem_kwargs) -> dict:
+    """:func:`summarise` of ``episodes`` robots (robot i seeded ``seed + i``) of ``controller``:
+    on ``workers`` (from :func:`b4lc_torch.workers.make_workers` with a factory of
+    :class:`EpisodeProblem` of the same ``problem_kwargs``; ``controller`` then a preset name or
+    path) or, with ``workers=None``, in this process. ``push``: ``{"push_force", "push_time",
+    "push_duration"}``; the result then has ``push.pushed``, the robots pushed. The same seeds
+    give the same result, split or not."""
+    kwargs = dict(controller=controller, cfv=cfv, ablate=tuple(ablate), **(push or {}))
+    if workers is None:
+        metrics = EpisodeProblem(**problem_kwargs).robot_metrics(seed, episodes, **kwargs)
+    else:
+        metrics = workers.run("robot_metrics", seed, episodes, **kwargs)
+    steps = problem_kwargs.get("steps", 30)
+    result = summarise_metrics(metrics, seed=seed, steps=30 if steps is None else steps)
+    if push is not None:
+        result["pushed"] = int(metrics["pushed"].sum())
+    return result
+
+
 def _value(x: torch.Tensor) -> float | None:
     v = float(x)
     return v if math.isfinite(v) else None
@@ -206,25 +270,35 @@ def summarise(td: TensorDictBase, seed: int = 0, steps: int = 30, v_ref: float =
     mean of each metric of :data:`SUMMARY_KEYS`, ``falls`` and the means of :data:`FALL_KEYS`
     over the falls (``fall_end_peak_speed``, ``fall_end_swing_contact``; None without falls).
     """
+    return summarise_metrics(episode_metrics(td, steps=steps, v_ref=v_ref, limits=limits), seed=seed,
+                             steps=steps)
+
+
+def episode_metrics(td: TensorDictBase, steps: int = 30, v_ref: float = F.V_REF, limits=None) -> TensorDict:
+    """The per-episode metrics of :func:`summarise` as a ``[B]`` TensorDict (``steps``: s_w,
+    ``fell``, then the metric keys of :data:`EPISODE_KEYS`): each robot's own, so a batch split
+    into shares (:class:`EpisodeProblem`) gives the same rows as the whole batch."""
     limits = actuator_limits() if limits is None else limits
-    s_w, fell = F.walking_steps(td), F.fell(td)
     t1 = F.table1(td, v_ref=v_ref, limits=limits)
-    speed = F.mean_speed(td, first_step=5, last_step=steps)
-    contact = F.contact_time(td)
-    peak, scuff = F.end_peak_speed(td), F.end_swing_contact(td)
     gait = F.gait_report(td, body_weight())
+    metrics = {"steps": F.walking_steps(td), "fell": F.fell(td),
+               "mean_speed": F.mean_speed(td, first_step=5, last_step=steps),
+               **{k: t1[k] for k in ("velocity_deviation_pct", "ankle_torque_per_cycle",
+                                     "hip_torque_per_cycle", "xcom_deviation_per_cycle")},
+               "contact_time": F.contact_time(td),
+               "end_peak_speed": F.end_peak_speed(td), "end_swing_contact": F.end_swing_contact(td),
+               **{k: gait[k] for k in GAIT_KEYS}}
+    return TensorDict(metrics, batch_size=[td.batch_size[0]])
+
+
+def summarise_metrics(metrics: TensorDictBase, seed: int = 0, steps: int = 30) -> dict:
+    """:func:`summarise` of the :func:`episode_metrics` of a batch seeded ``seed``."""
+    s_w, fell = metrics["steps"], metrics["fell"]
     success = (s_w >= steps) & ~fell
     episodes = []
-    for i in range(td.batch_size[0]):
-        episodes.append({
-            "seed": int(seed) + i, "steps": int(s_w[i]), "fell": bool(fell[i]),
-            "mean_speed": _value(speed[i]),
-            **{k: _value(t1[k][i]) for k in ("velocity_deviation_pct", "ankle_torque_per_cycle",
-                                             "hip_torque_per_cycle", "xcom_deviation_per_cycle")},
-            "contact_time": _value(contact[i]),
-            "end_peak_speed": _value(peak[i]), "end_swing_contact": _value(scuff[i]),
-            **{k: _value(gait[k][i]) for k in GAIT_KEYS},
-        })
+    for i in range(metrics.batch_size[0]):
+        episodes.append({"seed": int(seed) + i, "steps": int(s_w[i]), "fell": bool(fell[i]),
+                         **{k: _value(metrics[k][i]) for k in EPISODE_KEYS[3:]}})
     summary = {"success_rate": float(success.float().mean())}
     for k in SUMMARY_KEYS[1:]:
         summary[k] = _nanmean([e[k] for e in episodes])

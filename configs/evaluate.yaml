@@ -19,6 +19,10 @@ steps: 30               # success = this many walking steps without falling (the
 time_limit: 40.0        # s per episode
 compile: true           # torch.compile the controller (about 30 s once, then ~20x faster control steps)
 output: null            # JSON path for the per-episode rows, the summary and Table I (+ a .csv of Table I)
+workers: 1              # processes / Ray actors the episodes are split over (1 with backend=local: this process)
+backend: local          # local: worker processes here; ray: Ray actors (one CPU each); robot i keeps seed + i either way
+ray:
+  address: null         # backend=ray: null starts a local Ray; auto joins the cluster this machine is a node of
 
 hydra:
   run:

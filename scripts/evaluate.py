@@ -14,6 +14,7 @@ definitions: ``b4lc_torch.fitness``; the logic: ``b4lc_torch.evaluation``.
 """
 from __future__ import annotations
 
+import functools
 import json
 import os
 import sys
@@ -32,7 +33,38 @@ from b4lc_torch.perturbations import CyclicPush  # noqa: E402
 SHIPPED_CFV = Path(__file__).resolve().parents[1] / "checkpoints" / "cfv_rough.pt"
 
 
-def evaluate(name: str, cfg: DictConfig, cfv: str | None, ablate=()):
+def problem_settings(cfg: DictConfig) -> dict:
+    """The :class:`~b4lc_torch.evaluation.EpisodeProblem` of the config (task, episode end, ground)."""
+    task_kwargs = {}
+    if cfg.task == "rough" and cfg.density is not None:
+        task_kwargs["density"] = cfg.density
+    if cfg.task == "slope":
+        task_kwargs["slope_deg"] = cfg.slope_deg
+    return dict(task=cfg.task, steps=cfg.steps, time_limit=cfg.time_limit, compile=cfg.compile,
+                max_height=cfg.max_height if cfg.task == "rough" else None, **task_kwargs)
+
+
+def make_workers(cfg: DictConfig):
+    """The workers of ``backend`` / ``workers`` / ``ray.address`` (None: this process)."""
+    from b4lc_torch.workers import check_backend, check_ray_address, make_workers as make
+
+    try:
+        backend = check_backend(cfg.backend, "backend")
+        address = check_ray_address(cfg.ray.address)
+        if isinstance(cfg.workers, bool) or not isinstance(cfg.workers, int) or cfg.workers < 1:
+            raise ValueError(f"workers: must be an integer >= 1, got {cfg.workers!r}")
+        return make(functools.partial(E.EpisodeProblem, **problem_settings(cfg)), cfg.workers,
+                    backend, address, setting="workers")
+    except ValueError as e:
+        fail(e)
+
+
+def fail(e: Exception):
+    print("error: " + " ".join(str(e).split()), file=sys.stderr)
+    sys.exit(2)
+
+
+def evaluate(name: str, cfg: DictConfig, cfv: str | None, ablate=(), workers=None):
     from b4lc_torch.checkpoints import CheckpointError
     from b4lc_torch.control.presets import load_controller
 
@@ -41,22 +73,17 @@ def evaluate(name: str, cfg: DictConfig, cfv: str | None, ablate=()):
         if cfg.push_force is not None:
             push = CyclicPush(_plain(cfg.push_force), _plain(cfg.push_time), _plain(cfg.push_duration))
         controller = load_controller(name, cfv=cfv, compile=cfg.compile, ablate_units=ablate)
-        task_kwargs = {}
-        if cfg.task == "rough" and cfg.density is not None:
-            task_kwargs["density"] = cfg.density
-        if cfg.task == "slope":
-            task_kwargs["slope_deg"] = cfg.slope_deg
-        td = E.run_episodes(controller, task=cfg.task, episodes=cfg.episodes, seed=cfg.seed,
-                            steps=cfg.steps, time_limit=cfg.time_limit,
-                            max_height=cfg.max_height if cfg.task == "rough" else None,
-                            on_step=push, **task_kwargs)
+        pushed = None if push is None else {"push_force": push.force.tolist(), "push_time": push.time,
+                                            "push_duration": push.duration}
+        # In this process the controller loaded here runs; workers load their own from the preset.
+        result = E.evaluate_episodes(controller if workers is None else name, cfg.episodes, cfg.seed,
+                                     cfv=cfv, ablate=ablate, push=pushed, workers=workers,
+                                     **problem_settings(cfg))
     except (ValueError, FileNotFoundError, CheckpointError) as e:
-        print("error: " + " ".join(str(e).split()), file=sys.stderr)
-        sys.exit(2)
-    result = E.summarise(td, seed=cfg.seed, steps=cfg.steps, v_ref=controller.v_ref)
+        fail(e)
     if push is not None:
         result["push"] = {"force": push.force.tolist(), "time": push.time.tolist(),
-                          "duration": push.duration, "pushed": int(push.pushed.sum())}
+                          "duration": push.duration, "pushed": result.pop("pushed")}
     return controller, result
 
 
@@ -71,7 +98,16 @@ def main(cfg: DictConfig) -> None:
     shipped = str(SHIPPED_CFV) if cfg.task == "rough" and SHIPPED_CFV.is_file() else None
     name, cfv = preset_argument(cfg), cfv_argument(cfg, default=shipped)
     ablate = list(cfg.ablate or [])
-    controller, result = evaluate(name, cfg, cfv, ablate)
+    workers = make_workers(cfg)
+    try:
+        report(cfg, name, cfv, ablate, workers)
+    finally:
+        if workers is not None:
+            workers.close()
+
+
+def report(cfg: DictConfig, name: str, cfv: str | None, ablate: list, workers) -> None:
+    controller, result = evaluate(name, cfg, cfv, ablate, workers)
     kind = cfv or controller.config["cfv"]["kind"]
     slope = f" {cfg.slope_deg:+g} deg" if cfg.task == "slope" else ""
     off = f", without {' and '.join(ablate)}" if ablate else ""
@@ -86,7 +122,7 @@ def main(cfg: DictConfig) -> None:
     if cfg.baseline:
         base_name = preset_path(cfg.baseline)
         base_cfv = cfv if cfg.baseline_cfv is None else cfv_argument({"cfv": cfg.baseline_cfv, "checkpoint": None})
-        _, before = evaluate(base_name, cfg, base_cfv)
+        _, before = evaluate(base_name, cfg, base_cfv, workers=workers)
         rows = E.table1_comparison(before, result)
         names = (Path(base_name).stem + ("" if cfg.baseline_cfv is None else f" cfv {cfg.baseline_cfv}"),
                  Path(name).stem)
