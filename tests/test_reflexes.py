@@ -30,6 +30,17 @@ def test_swing_hip_ahs_and_guide_in_leg_swing_lock_hip_in_heel_strike():
     assert hip[0, 0].item() == pytest.approx(50 * (-0.5 - 0.1))
 
 
+def test_lock_hip_retraction_draws_the_target_back_during_heel_strike():
+    fp = dict(config()["foot_placement"], kp=200.0, kd=0.0, retraction=10.0)
+    target, thigh, rate = torch.tensor([[-0.3]]), torch.full((1, 2), -0.3), torch.zeros(1, 2)
+    hs = torch.tensor([[True, True]])
+    # 0 s and 0.02 s into heel strike: target -0.3, then 0.2 rad further back (thigh angle > 0 behind).
+    hip, lh = R.swing_hip(~hs, hs, torch.zeros(1, 2), target, thigh, rate, fp, torch.tensor([[0.0, 0.02]]))
+    assert lh[0].tolist() == pytest.approx([0.0, 200 * 0.2])
+    fp["retraction"] = None  # off: Lock Hip holds the target whatever the time
+    assert (R.swing_hip(~hs, hs, torch.zeros(1, 2), target, thigh, rate, fp, torch.tensor([[0.0, 0.02]]))[1] == 0).all()
+
+
 def test_lateral_foot_placement_targets_xcom_plus_offset():
     fp = dict(config()["foot_placement"], kp_lat=100.0, kd_lat=10.0, lat_offset=0.1, lat_c_v=0.0)
     side = torch.tensor([1.0, -1.0])

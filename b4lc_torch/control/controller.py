@@ -57,7 +57,7 @@ PRESET_KEYS = {
     "xcom": ("step_duration",),
     "holds": ("posture", "kp_abdomen", "kd_abdomen", "kp_arm", "kd_arm"),
 }
-OPTIONAL_KEYS = {"knee": ("extend_thigh",), "foot_placement": ("c_ground",), "posture": ("c_ground",),
+OPTIONAL_KEYS = {"knee": ("extend_thigh",), "foot_placement": ("c_ground", "retraction"), "posture": ("c_ground",),
                  "ankle": ("c_ground",)}
 
 
@@ -228,7 +228,7 @@ class B4LC(TensorDictModuleBase):
 
         # -- reflexes (feedback) --------------------------------------------------------------
         # Swing leg: Active Hip Swing, guidance and Lock Hip (sagittal), foot placement (lateral).
-        swing_hip_y, tau_lh = R.swing_hip(ls, hs, tau_ahs, swing_target, thigh, thigh_rate, fp)
+        swing_hip_y, tau_lh = R.swing_hip(ls, hs, tau_ahs, swing_target, thigh, thigh_rate, fp, phase_time)
         foot_vel_l = heading(td.get("foot_vel").view(B, 2, 3))[1]
         swing_hip_x = R.lateral_foot_placement(swing, xcom_l[:, None], self.side, vel_l[:, None], feet_l,
                                                foot_vel_l, fp)

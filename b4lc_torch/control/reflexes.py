@@ -89,14 +89,19 @@ class PICFV(nn.Module):
 
 def swing_hip(leg_swing: torch.Tensor, heel_strike: torch.Tensor, tau_ahs: torch.Tensor,
               swing_target: torch.Tensor, thigh: torch.Tensor, thigh_rate: torch.Tensor,
-              fp: dict) -> tuple[torch.Tensor, torch.Tensor]:
+              fp: dict, phase_time: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
     """Sagittal hip torque of the swing leg ``[B, 2]`` and the Lock Hip part of it.
 
     In leg swing Active Hip Swing (``tau_ahs``) drives the thigh and a soft pull (``kp_swing``,
     ``kd_swing``) guides it towards the target, flexed at least to ``clearance_angle`` (foot
-    clearance at any speed); in heel strike Lock Hip holds it at the placement target.
+    clearance at any speed); in heel strike Lock Hip holds it at the placement target, or, with
+    ``retraction`` set, draws the target back by that many rad/s of ``phase_time`` in heel strike
+    (late-swing leg retraction: a foot that meets the ground late lands nearer the body).
     """
-    tau_lh = torch.where(heel_strike, lock_hip(swing_target, thigh, thigh_rate, fp["kp"], fp["kd"]),
+    lock_target = swing_target
+    if fp.get("retraction") is not None:
+        lock_target = swing_target + fp["retraction"] * phase_time
+    tau_lh = torch.where(heel_strike, lock_hip(lock_target, thigh, thigh_rate, fp["kp"], fp["kd"]),
                          torch.zeros_like(thigh))
     clearance = torch.minimum(swing_target, swing_target.new_tensor(-fp["clearance_angle"]))
     guide = pd(fp["kp_swing"], fp["kd_swing"], clearance - thigh, thigh_rate)

@@ -3,7 +3,8 @@
 # walk preset with the gait report in the fitness (CFV off, flat ground, 2026-12-17):
 #   python scripts/tune_reflexes.py --preset hand_tuned_walk --particles 20 --seeds 2 --seconds 12
 #     --iterations 25 --seed 2 --cfv off --gait-weight 2 --gains <25 values> --range <9 values>
-# (the full command: docs/experiments.md). Units: s, rad, N, N m, m/s.
+# (the full command: docs/experiments.md). Late-swing leg retraction (foot_placement.retraction)
+# chosen on 2 cm rough ground, seeds 6000-6059 (docs/experiments.md). Units: s, rad, N, N m, m/s.
 control_timestep: 0.002      # s; must equal the env's control_timestep
 v_ref: 1.2                   # m/s, reference walking speed (paper Section VI-A)
 contact_force: 60.0          # N under heel + toe that counts as ground contact
@@ -47,6 +48,7 @@ foot_placement:              # swing leg: theta = theta0 + c_d d + c_v v (sagitt
   c_v: 0.2809
   kp: 209.794                # Lock Hip gains
   kd: 56.7617
+  retraction: 10.0           # rad/s the Lock Hip target moves back in heel strike (late-swing leg retraction)
   clearance_angle: 0.0       # rad thigh flexion the swing leg reaches at least (0: off)
   kp_swing: 179.5491         # soft guidance towards the target while Active Hip Swing drives
   kd_swing: 16.4
