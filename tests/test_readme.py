@@ -1,5 +1,6 @@
 """The README as printed: its Python API snippet runs, and every command it prints uses the
-project's environment (``.venv/bin/python``) or is one of the two ``make`` entry points."""
+project's environment (``.venv/bin/python``, its Ray CLI ``.venv/bin/ray``) or is one of the two
+``make`` entry points."""
 import re
 import subprocess
 import sys
@@ -26,5 +27,5 @@ def test_commands_use_the_venv():
     commands += [c for c in re.findall(r"`([^`\n]+)`", README) if re.search(r"\bpython\b|scripts/\S+\.py ", c)]
     assert commands
     for c in commands:
-        assert c == ".venv/bin/python" or c.startswith((".venv/bin/python ", "make ")), c
+        assert c == ".venv/bin/python" or c.startswith((".venv/bin/python ", ".venv/bin/ray ", "make ")), c
     assert "source .venv/bin/activate" in README
