@@ -86,6 +86,18 @@ def test_knee_extends_with_the_thigh_when_extend_thigh_is_set():
     assert tau[0].tolist() == pytest.approx([100 * 1.0, 150 * 0.5])
 
 
+def test_knee_swing_flexion_grows_with_the_incline_either_way():
+    kn = knee_gains(c_ground=3.0)
+    ls, no = torch.tensor([[True, True]]), torch.tensor([[False, False]])
+    args = (no, no, ls, no, torch.zeros(1, 2), torch.zeros(1, 2), torch.full((1, 1), -0.3),
+            torch.zeros(1, 2), torch.zeros(1, 2), kn)
+    # Early swing (before extend_after): kp_swing * (swing_angle + 3 |ground|); flat: swing_angle.
+    assert R.knee_reflex(*args)[0].tolist() == pytest.approx([100.0, 100.0])
+    up = R.knee_reflex(*args, torch.tensor([[-0.1]]))
+    down = R.knee_reflex(*args, torch.tensor([[0.1]]))
+    assert up[0].tolist() == pytest.approx([130.0, 130.0]) and down[0].tolist() == pytest.approx([130.0, 130.0])
+
+
 def test_ankle_swing_foot_pitch_and_stance_compliance():
     an = dict(config()["ankle"], kp_swing=80.0, kd_swing=0.0, kp_stance=200.0, kd_stance=10.0, swing_foot_pitch=-0.1)
     pitch, ankle, rate = torch.tensor([[0.1, 0.0]]), torch.tensor([[0.0, 0.2]]), torch.tensor([[0.0, 1.0]])

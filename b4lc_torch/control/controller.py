@@ -57,7 +57,7 @@ PRESET_KEYS = {
     "xcom": ("step_duration",),
     "holds": ("posture", "kp_abdomen", "kd_abdomen", "kp_arm", "kd_arm"),
 }
-OPTIONAL_KEYS = {"knee": ("extend_thigh",), "foot_placement": ("c_ground", "retraction"), "posture": ("c_ground",),
+OPTIONAL_KEYS = {"knee": ("extend_thigh", "c_ground"), "foot_placement": ("c_ground", "retraction"), "posture": ("c_ground",),
                  "ankle": ("c_ground",)}
 
 
@@ -244,7 +244,7 @@ class B4LC(TensorDictModuleBase):
         hips = posture + free                                                              # [B, 2, 3]
 
         tau_knee = R.knee_reflex(wa, pr, ls, hs, leg_clock, thigh, swing_target, leg_q[..., KNEE],
-                                 leg_qd[..., KNEE], c["knee"])
+                                 leg_qd[..., KNEE], c["knee"], s["ground_pitch"])
 
         # Ankles: swing foot pitch and stance compliance, soles kept level; with both feet down
         # (standing, the weight shift of walking initiation) the standing balance on the XcoM.

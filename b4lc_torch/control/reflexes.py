@@ -124,14 +124,16 @@ def lateral_foot_placement(swing: torch.Tensor, xcom_lateral: torch.Tensor, side
 def knee_reflex(weight_acceptance: torch.Tensor, propulsion: torch.Tensor, leg_swing: torch.Tensor,
                 heel_strike: torch.Tensor, leg_clock: torch.Tensor, thigh: torch.Tensor,
                 swing_target: torch.Tensor, knee: torch.Tensor, knee_rate: torch.Tensor,
-                kn: dict) -> torch.Tensor:
+                kn: dict, ground: torch.Tensor | float = 0.0) -> torch.Tensor:
     """Knee torque ``[B, 2]``: yielding in weight acceptance, locking in stabilization, released in
     propulsion; in leg swing flexed to ``swing_angle`` for foot clearance, then extended to
     ``landing_angle`` (from ``extend_after`` s after lift-off over ``extend_ramp`` s, and with the
     thigh from ``extend_thigh`` on, if set), held there in heel strike.
 
     The extension must be done by the time the thigh reaches its target, or the foot lands under
-    the body.
+    the body. With ``c_ground`` set the swing flexion grows by that many rad per rad of incline
+    (``ground``, the ground's world pitch), up or down: uphill the ground rises under the swinging
+    foot, downhill the stance leg lowers the hip.
     """
     swing = leg_swing | heel_strike
     ramp = ((leg_clock - kn["extend_after"]) / kn["extend_ramp"]).clamp(0, 1)
@@ -144,7 +146,10 @@ def knee_reflex(weight_acceptance: torch.Tensor, propulsion: torch.Tensor, leg_s
         ramp = torch.maximum(ramp, ((kn["extend_thigh"] - thigh) / span).clamp(0, 1))
         kp_swing = kp_swing + (kn["kp_extend"] - kp_swing) * ramp
         kd_swing = kd_swing + (kn["kd_extend"] - kd_swing) * ramp
-    swing_knee = kn["swing_angle"] + (kn["landing_angle"] - kn["swing_angle"]) * torch.where(leg_swing, ramp, 1.0)
+    swing_angle = kn["swing_angle"]
+    if kn.get("c_ground") is not None:
+        swing_angle = swing_angle + kn["c_ground"] * torch.as_tensor(ground).abs()
+    swing_knee = swing_angle + (kn["landing_angle"] - swing_angle) * torch.where(leg_swing, ramp, 1.0)
     stance_knee = torch.where(weight_acceptance, kn["acceptance_angle"], kn["stance_angle"])
     target = torch.where(swing, swing_knee, torch.where(propulsion, kn["propel_angle"], stance_knee))
     kp = torch.where(leg_swing, kp_swing, torch.where(heel_strike, kn["kp_extend"], torch.where(

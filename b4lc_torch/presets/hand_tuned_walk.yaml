@@ -4,7 +4,8 @@
 #   python scripts/tune_reflexes.py --preset hand_tuned_walk --particles 20 --seeds 2 --seconds 12
 #     --iterations 25 --seed 2 --cfv off --gait-weight 2 --gains <25 values> --range <9 values>
 # (the full command: docs/experiments.md). Late-swing leg retraction (foot_placement.retraction)
-# chosen on 2 cm rough ground, seeds 6000-6059 (docs/experiments.md). Units: s, rad, N, N m, m/s.
+# chosen on 2 cm rough ground, seeds 6000-6059, and the swing knee's slope term (knee.c_ground) on
+# 5° slopes, seeds 0-7 (docs/experiments.md). Units: s, rad, N, N m, m/s.
 control_timestep: 0.002      # s; must equal the env's control_timestep
 v_ref: 1.2                   # m/s, reference walking speed (paper Section VI-A)
 contact_force: 60.0          # N under heel + toe that counts as ground contact
@@ -74,6 +75,7 @@ knee:
   landing_angle: 0.05        # (knee extension reflex before landing)
   kp_extend: 235.0849
   kd_extend: 20.0
+  c_ground: 3.0              # rad more swing flexion per rad of incline, up or down (foot clearance on slopes)
 
 ankle:
   swing_foot_pitch: 0.042    # rad world foot pitch in swing (toe up for heel strike)
