@@ -51,7 +51,7 @@ def quat_to_rpy(quat: np.ndarray) -> np.ndarray:
 
     Pitch > 0 is a forward lean (rotation about +y), roll > 0 a lean to the right (about +x).
     """
-    w, x, y, z = np.moveaxis(quat, -1, 0)
+    w, x, y, z = quat[..., 0], quat[..., 1], quat[..., 2], quat[..., 3]
     roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
     yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
@@ -187,12 +187,12 @@ class StepCounter:
         force = foot_force.reshape(*foot_force.shape[:-1], 2, 2).sum(-1)
         contact = force > self.contact_force
         lifted = ~contact & np.isnan(self._airborne_since)
-        self._airborne_since[lifted] = np.broadcast_to(time[:, None], lifted.shape)[lifted]
+        np.copyto(self._airborne_since, time[:, None], where=lifted)
         flight = time[:, None] - self._airborne_since  # nan while in contact
         x = foot_pos.reshape(*foot_pos.shape[:-1], 2, 3)[..., 0]
         ahead = x > x[:, ::-1]
         strike = contact & (flight >= self.min_flight) & ahead
-        self._airborne_since[contact] = np.nan
+        np.copyto(self._airborne_since, np.nan, where=contact)
         self.steps += strike.sum(-1)
         return strike
 

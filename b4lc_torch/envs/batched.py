@@ -12,6 +12,7 @@ the step's last physics step, i.e. they lag by one physics step (1 ms), like a s
 """
 from __future__ import annotations
 
+import bisect
 import os
 from collections.abc import Sequence
 
@@ -155,7 +156,13 @@ class BipedEnv(EnvBase):
                                                extra={"time": 0, "step_count": 0})
         assert list(self._packed.slices) == list(OBS_DIMS)
         self._obs_dims = list(OBS_DIMS.values())
-        # Rollout buffers: controls held over the k physics steps, states and sensors of each.
+        # A step's gathered readings (scratch: the observations handed out are float32 copies)
+        # and the named views of them that the done flags and the reward read.
+        self._row = np.zeros((n, self._packed.index.size))
+        self._readings = self._packed.split(self._row)
+        # Rollout buffers: the initial states, controls held over the k physics steps, states and
+        # sensors of each.
+        self._start = np.zeros((n, nstate))
         self._ctrl = np.zeros((n, k, mujoco.mj_stateSize(model, _CTRL)))
         self._torque = self._ctrl[..., :model.nu]
         self._applied = self._ctrl[..., model.nu:]
@@ -165,6 +172,9 @@ class BipedEnv(EnvBase):
         self._states_out = np.zeros((n, k, nstate))
         self._sensors_out = np.zeros((n, k, model.nsensordata))
         self._attached = np.zeros(n, dtype=bool)
+        self._attached_ids: list[int] = []  # np.flatnonzero(self._attached), kept up to date
+        # Physics time of one step, for the divergence test.
+        self._step_time = self.n_substeps * model.opt.timestep
         # Done and not reset since (no longer simulated), and how it ended. Written in place (an
         # attribute set on this nn.Module costs more than the copy), never shared with outputs.
         self._ended, self._terminated = np.zeros((2, n), dtype=bool)
@@ -195,6 +205,7 @@ class BipedEnv(EnvBase):
         if not self._attached[i]:
             self._write_physics(i)
             self._attached[i] = True
+            bisect.insort(self._attached_ids, i)
 
     def _write_physics(self, i: int) -> None:
         physics = self._suite_envs[i].physics
@@ -216,24 +227,26 @@ class BipedEnv(EnvBase):
     def _advance(self, active: np.ndarray) -> np.ndarray:
         """Steps the ``active`` robots by ``control_timestep`` (one rollout call for all of them);
         returns the ``[N]`` mask of diverged simulations."""
-        attached = np.flatnonzero(self._attached)
-        if attached.size or self.push_force is not None:
+        attached = self._attached_ids
+        if attached or self.push_force is not None:
             self._applied[:] = 0.0  # a robot never handed out has no forces but the push
         for i in attached:
             self._read_physics(i)
         if self.push_force is not None:
             self._xfrc[self._pushing(), :, self._pelvis, :3] += self.push_force
-        diverged = np.zeros(len(active), dtype=bool)
-        idx = np.flatnonzero(active)
-        m = idx.size
-        if m == 0:
-            return diverged
-        every = m == len(active)
-        start = np.ascontiguousarray(self._state) if every else self._state[idx]
+        every = bool(active.all())
+        if every:
+            m, start, models, ctrl = len(active), self._start, self._models, self._ctrl
+            np.copyto(start, self._state)
+        else:
+            idx = np.flatnonzero(active)
+            m = idx.size
+            if m == 0:
+                return np.zeros(len(active), dtype=bool)
+            start, models, ctrl = self._state[idx], [self._models[i] for i in idx], self._ctrl[idx]
         with np.errstate(invalid="ignore"):
-            expected = start[:, 0] + self.n_substeps * self._models[0].opt.timestep
-        self._rollout.rollout(self._models if every else [self._models[i] for i in idx],
-                              self._thread_datas, start, self._ctrl if every else self._ctrl[idx],
+            expected = start[:, 0] + self._step_time
+        self._rollout.rollout(models, self._thread_datas, start, ctrl,
                               control_spec=_CTRL, skip_checks=True, nstep=self.n_substeps,
                               initial_warmstart=None, state=self._states_out[:m],
                               sensordata=self._sensors_out[:m],
@@ -244,10 +257,14 @@ class BipedEnv(EnvBase):
         else:
             self._state[idx], self._sensordata[idx] = new, self._sensors_out[:m, -1]
         # MuJoCo resets a diverging simulation (time restarts) and the rollout stops there.
-        diverged[idx] = (~(np.abs(new[:, 0] - expected) < 1e-6) | ~np.isfinite(new).all(-1)
-                         | (np.abs(new[:, self._qvel_columns]).max(-1) > MAX_SPEED))
+        stepped_diverged = (~(np.abs(new[:, 0] - expected) < 1e-6) | ~np.isfinite(new).all(-1)
+                            | (np.abs(new[:, self._qvel_columns]).max(-1) > MAX_SPEED))
         for i in attached:
             self._write_physics(i)
+        if every:
+            return stepped_diverged
+        diverged = np.zeros(len(active), dtype=bool)
+        diverged[idx] = stepped_diverged
         return diverged
 
     def _observation(self, row: np.ndarray | None = None, **entries: torch.Tensor) -> TensorDict:
@@ -258,7 +275,10 @@ class BipedEnv(EnvBase):
         row[:, self._packed.slices["step_count"]] = self._steps.steps[:, None]
         packed = torch.from_numpy(row[:, :self._packed.width].astype(np.float32))
         entries.update(zip(OBS_DIMS, packed.split(self._obs_dims, dim=-1)))
-        return TensorDict(entries, batch_size=self.batch_size, device=self.device)
+        # Every entry is a fresh CPU tensor of the batch size: nothing for the checked
+        # constructor to validate or move.
+        return TensorDict._new_unsafe(entries, batch_size=self.batch_size, device=self.device,
+                                      nested=False)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         return self.step_robots(tensordict.get("action"))
@@ -272,11 +292,11 @@ class BipedEnv(EnvBase):
         ended_before = self._ended.copy()
         held = ended_before if moving is None else ended_before | ~moving
         diverged = self._advance(~held)
-        row = self._packed.gather(self._rows)
-        obs = self._packed.split(row)
+        row, obs = self._packed.gather(self._rows, out=self._row), self._readings
         self._steps.update(self._time, obs["foot_force"], obs["foot_pos"])
-        for i in np.flatnonzero(diverged):
-            self._suite_envs[i].physics.diverged = True
+        if diverged.any():
+            for i in np.flatnonzero(diverged):
+                self._suite_envs[i].physics.diverged = True
         terminated = (diverged | (ended_before & self._terminated)
                       | readings.fallen(obs["pelvis_pos"], obs["pelvis_rpy"], **self._fall_limits,
                                       ground=self.tasks[0].ground_height(obs["pelvis_pos"][:, 0])))
