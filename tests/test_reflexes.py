@@ -14,7 +14,8 @@ def config():
 
 
 def test_swing_hip_ahs_and_guide_in_leg_swing_lock_hip_in_heel_strike():
-    fp = dict(config()["foot_placement"], kp=200.0, kd=20.0, kp_swing=50.0, kd_swing=5.0, clearance_angle=0.0)
+    fp = dict(config()["foot_placement"], kp=200.0, kd=20.0, kp_swing=50.0, kd_swing=5.0, clearance_angle=0.0,
+              retraction=None)
     target, thigh, rate = torch.tensor([[-0.3]]), torch.tensor([[0.1, -0.25]]), torch.tensor([[1.0, -2.0]])
     ahs = torch.tensor([[-40.0, -40.0]])
     hip, lh = R.swing_hip(T, F, ahs, target, thigh, rate, fp)

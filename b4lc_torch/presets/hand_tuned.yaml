@@ -1,11 +1,12 @@
-# B4LC, hand-tuned: the paper's "non-optimized" baseline. Units: s, rad, N, N m, m/s.
-# Motor patterns set by hand (T_h2 = 0.7 keeps the mean speed at 1.34 m/s, within 15 % of V_ref);
-# the gait walks on flat ground WITHOUT the CFV reflex (the paper's
-# flat-ground setting, Sec. V-A / VI-A), its reflex gains refined by a batched PSO search within
-# ±40 % of hand_tuned_pi's values: python scripts/tune_reflexes.py --preset <this, before> --cfv off
-# --particles 16 --seeds 2 --seconds 12 --iterations 30 (seed 0). hand_tuned_pi.yaml is the gait
-# that walks with the PI CFV baseline instead.
-# Sign conventions are those of suites/biped.xml (hip_y > 0 extension, ankle_y > 0 plantar-flexion).
+# B4LC, hand-tuned: the paper's "non-optimized" baseline and the base of PSO and EM-RL. A WALK: no
+# flight phase, double support, a crouched knee (see the README's gait report). Reflex gains, phase
+# switches and motor-pattern amplitudes searched from the previous walk preset with the gait report
+# in the fitness (CFV off, flat ground, 2026-12-17):
+#   python scripts/tune_reflexes.py --preset <this, before> --particles 20 --seeds 2 --seconds 12
+#     --iterations 25 --seed 2 --cfv off --gait-weight 2 --gains <25 values> --range <9 values>
+# (the full command: docs/experiments.md). Late-swing leg retraction (foot_placement.retraction)
+# chosen on 2 cm rough ground, seeds 6000-6059, and the swing knee's slope term (knee.c_ground) on
+# 5° slopes, seeds 0-7 (docs/experiments.md). Units: s, rad, N, N m, m/s.
 control_timestep: 0.002      # s; must equal the env's control_timestep
 v_ref: 1.2                   # m/s, reference walking speed (paper Section VI-A)
 contact_force: 60.0          # N under heel + toe that counts as ground contact
@@ -16,9 +17,9 @@ modes:
   first_swing_leg: right
 
 phases:
-  propel_angle: 0.25         # rad thigh angle behind the body that starts propulsion
+  propel_angle: 0.1772       # rad thigh angle behind the body that starts propulsion
   max_propulsion: 0.25       # s; propulsion ends by then if the other leg supports
-  min_swing: 0.15            # s before a swing leg may strike the ground
+  min_swing: 0.1613          # s before a swing leg may strike the ground
   lock_margin: 0.05          # rad before the swing target at which heel strike (Lock Hip) begins
   landing_offset: -0.2       # m; contact lands the foot unless it is further than this behind the CoM (see phases.py)
   max_swing: 0.6             # s; ... or after this long in the air (no endless wait on a foot behind the body)
@@ -26,60 +27,62 @@ phases:
 motor_patterns:
   # [T_a1, T_a2, A_a, T_h1, T_h2, A_h]: Leg Propel (ankle) and Active Hip Swing (hip).
   # T1, T2 are fractions of the constant T3; A is a fraction of max_torque (bounds: Eq. (4)).
-  params: [0.3, 0.7, 0.5, 0.2, 0.7, 0.2]
+  params: [0.3, 0.7, 0.4038, 0.2, 0.4937, 0.1722]
   lp_duration: 0.25          # T3 of Leg Propel, s
   ahs_duration: 0.35         # T3 of Active Hip Swing, s
   lp_max_torque: 200.0       # N m (the ankle_y limit)
   ahs_max_torque: 300.0      # N m (the hip_y limit)
 
 posture:                     # trunk pitch / roll / yaw through the supporting hip(s)
-  pitch_ref: 0.0573
-  kp_pitch: 958.1
+  pitch_ref: 0.0195
+  kp_pitch: 901.3
   kd_pitch: 100.0
   kp_roll: 1500.0
   kd_roll: 150.0
-  kp_yaw: 357.4
-  kd_yaw: 18.3
+  kp_yaw: 667.0
+  kd_yaw: 15.7
 
 foot_placement:              # swing leg: theta = theta0 + c_d d + c_v v (sagittal); XcoM-based (lateral)
-  theta0: 0.102              # cyclic walking ...
+  theta0: 0.1113             # cyclic walking ...
   start_theta0: 0.2          # ... reached from this value (initiation, first steps)
   ramp_time: 2.0             # s of cyclic walking
-  c_d: -0.0302
-  c_v: 0.224
-  kp: 221.0                  # Lock Hip gains
-  kd: 34.7
+  c_d: -0.0335
+  c_v: 0.2809
+  kp: 209.794                # Lock Hip gains
+  kd: 56.7617
+  retraction: 10.0           # rad/s the Lock Hip target moves back in heel strike (late-swing leg retraction)
   clearance_angle: 0.0       # rad thigh flexion the swing leg reaches at least (0: off)
-  kp_swing: 83.3             # soft guidance towards the target while Active Hip Swing drives
-  kd_swing: 19.3
-  lat_offset: 0.0628         # m; lateral placement: swing foot at XcoM + side * lat_offset
+  kp_swing: 179.5491         # soft guidance towards the target while Active Hip Swing drives
+  kd_swing: 16.4
+  lat_offset: 0.0253         # m; lateral placement: swing foot at XcoM + side * lat_offset
   lat_c_v: 0.0               # extra lateral velocity gain (m per m/s) beyond the XcoM's 1/w0
-  kp_lat: 324.6              # N m per m of lateral foot error
-  kd_lat: 39.0
-  kp_yaw: 106.2
-  kd_yaw: 10.8
+  kp_lat: 277.0              # N m per m of lateral foot error
+  kd_lat: 30.7
+  kp_yaw: 109.4
+  kd_yaw: 15.0
 
 knee:
-  acceptance_angle: 0.147    # knee yields a little in weight acceptance
-  stance_angle: 0.08         # knee locking in stabilization
-  kp_stance: 640.0
-  kd_stance: 40.0
-  propel_angle: 0.40
-  kp_propel: 80.0
-  swing_angle: 1.16          # flexion for foot clearance, then extension before landing
-  kp_swing: 139.6
+  acceptance_angle: 0.1468   # knee yields a little in weight acceptance
+  stance_angle: 0.0686       # knee locking in stabilization
+  kp_stance: 356.1449
+  kd_stance: 43.9444
+  propel_angle: 0.4317
+  kp_propel: 63.5883
+  swing_angle: 1.0912        # flexion for foot clearance, then extension before landing
+  kp_swing: 131.7522
   kd_swing: 8.0
-  extend_after: 0.25         # s after lift-off the knee starts extending ...
-  extend_ramp: 0.12          # ... over this time, to
+  extend_after: 0.1858       # s after lift-off the knee starts extending ...
+  extend_ramp: 0.1486        # ... over this time, to
   landing_angle: 0.05        # (knee extension reflex before landing)
-  kp_extend: 234.9
+  kp_extend: 235.0849
   kd_extend: 20.0
+  c_ground: 3.0              # rad more swing flexion per rad of incline, up or down (foot clearance on slopes)
 
 ankle:
-  swing_foot_pitch: -0.0488  # rad world foot pitch in swing (toe up for heel strike)
+  swing_foot_pitch: 0.042    # rad world foot pitch in swing (toe up for heel strike)
   kp_swing: 80.0
   kd_swing: 4.0
-  kp_stance: 251.8           # stance ankle stiffness: the CoP rolls heel to toe
+  kp_stance: 142.5009        # stance ankle stiffness: the CoP rolls heel to toe
   kd_stance: 20.0
   kp_roll: 40.0
   kd_roll: 2.0
@@ -93,13 +96,13 @@ ankle:
 
 cfv:
   kind: "off"                # pi | off | path to a learned CFV checkpoint
-  kp: 72.0
-  ki: 69.6
+  kp: 83.4
+  ki: 88.5
   max_torque: 60.0
   update_period: 0.025       # s; a new CFV action every 25 ms, held in between (paper IV-C)
 
 xcom:
-  step_duration: 0.21        # s, the ΔXcom reference's stance: evaluate.py's measured "contact" per step (0.213 s)
+  step_duration: 0.48        # s, the ΔXcom reference's stance: evaluate.py's measured "contact" per step (0.484 s)
 
 holds:                       # passive joints: abdomen z/y/x, then per arm shoulder_y/x, elbow
   posture: [0.0, 0.0, 0.0, 0.0, 0.1, -0.3, 0.0, -0.1, -0.3]

@@ -1,14 +1,11 @@
-# B4LC with the PSO-optimized motor patterns: scripts/train.py trainer=pso seed=0
-# trainer.k5=0.004 trainer.episodes_per_particle=1 trainer.final_validation=10 (200 x 20, switch at
-# 160; 24.8 min of iterations + ~40 s of final validation on 2 workers, with the ΔXcom reference
-# step_duration 0.21 s); the final validation picked personal best 7 (mean fitness 16.53 over 10
-# fresh episodes; the global best: 11.18). Every other value is hand_tuned's, except the cfv
-# section: PI gains searched for this gait on 4 cm rough ground, the PI baseline of the EM-RL
-# comparison: scripts/tune_reflexes.py --preset optimized --cfv pi --gains cfv.kp cfv.ki
-# cfv.max_torque --task rough --max-height 0.04 --particles 12 --seeds 2 --seconds 15
-# --iterations 10 (4 min 21 s), started from kp 15.9, ki 5.12, max 29.4.
-# Units: s, rad, N, N m, m/s.
-# Sign conventions are those of suites/biped.xml (hip_y > 0 extension, ankle_y > 0 plantar-flexion).
+# B4LC with the PSO-optimized motor patterns of the walk (hand_tuned.yaml; every other value is
+# hand_tuned's): .venv/bin/python scripts/train.py trainer=pso seed=0 trainer.k2=3 trainer.k3=500
+# trainer.k5=0.004 trainer.episodes_per_particle=1 trainer.final_validation=10
+# trainer.export_preset=b4lc_torch/presets/optimized.yaml (200 x 20, switch at 160; 80 min on 2
+# workers, 52 min of it beside other simulations; 2026-12-17). The final validation picked the
+# global best (mean fitness 2.56 over 10 fresh episodes, best single test 3.28). The swarm switches
+# Leg Propel off (A_a = 0.0025) and weakens Active Hip Swing (A_h = 0.083): see README, Table I.
+# Units: s, rad, N, N m, m/s. Sign conventions are those of suites/biped.xml.
 control_timestep: 0.002      # s; must equal the env's control_timestep
 v_ref: 1.2                   # m/s, reference walking speed (paper Section VI-A)
 contact_force: 60.0          # N under heel + toe that counts as ground contact
@@ -19,9 +16,9 @@ modes:
   first_swing_leg: right
 
 phases:
-  propel_angle: 0.25         # rad thigh angle behind the body that starts propulsion
+  propel_angle: 0.1772       # rad thigh angle behind the body that starts propulsion
   max_propulsion: 0.25       # s; propulsion ends by then if the other leg supports
-  min_swing: 0.15            # s before a swing leg may strike the ground
+  min_swing: 0.1613          # s before a swing leg may strike the ground
   lock_margin: 0.05          # rad before the swing target at which heel strike (Lock Hip) begins
   landing_offset: -0.2       # m; contact lands the foot unless it is further than this behind the CoM (see phases.py)
   max_swing: 0.6             # s; ... or after this long in the air (no endless wait on a foot behind the body)
@@ -29,60 +26,62 @@ phases:
 motor_patterns:
   # [T_a1, T_a2, A_a, T_h1, T_h2, A_h]: Leg Propel (ankle) and Active Hip Swing (hip).
   # T1, T2 are fractions of the constant T3; A is a fraction of max_torque (bounds: Eq. (4)).
-  params: [0.36756389921151517, 0.7762823783326902, 0.13596794122740097, 0.19930082414150693, 0.4015708285742564, 0.2559486226803695]
+  params: [0.12758720700557108, 0.709970665141511, 0.002462436173396542, 0.12657203057283684, 0.4628737939031714, 0.0830335951995338]
   lp_duration: 0.25          # T3 of Leg Propel, s
   ahs_duration: 0.35         # T3 of Active Hip Swing, s
   lp_max_torque: 200.0       # N m (the ankle_y limit)
   ahs_max_torque: 300.0      # N m (the hip_y limit)
 
 posture:                     # trunk pitch / roll / yaw through the supporting hip(s)
-  pitch_ref: 0.0573
-  kp_pitch: 958.1
+  pitch_ref: 0.0195
+  kp_pitch: 901.3
   kd_pitch: 100.0
   kp_roll: 1500.0
   kd_roll: 150.0
-  kp_yaw: 357.4
-  kd_yaw: 18.3
+  kp_yaw: 667.0
+  kd_yaw: 15.7
 
 foot_placement:              # swing leg: theta = theta0 + c_d d + c_v v (sagittal); XcoM-based (lateral)
-  theta0: 0.102              # cyclic walking ...
+  theta0: 0.1113             # cyclic walking ...
   start_theta0: 0.2          # ... reached from this value (initiation, first steps)
   ramp_time: 2.0             # s of cyclic walking
-  c_d: -0.0302
-  c_v: 0.224
-  kp: 221.0                  # Lock Hip gains
-  kd: 34.7
+  c_d: -0.0335
+  c_v: 0.2809
+  kp: 209.794                # Lock Hip gains
+  kd: 56.7617
+  retraction: 10.0           # rad/s the Lock Hip target moves back in heel strike (late-swing leg retraction)
   clearance_angle: 0.0       # rad thigh flexion the swing leg reaches at least (0: off)
-  kp_swing: 83.3             # soft guidance towards the target while Active Hip Swing drives
-  kd_swing: 19.3
-  lat_offset: 0.0628         # m; lateral placement: swing foot at XcoM + side * lat_offset
+  kp_swing: 179.5491         # soft guidance towards the target while Active Hip Swing drives
+  kd_swing: 16.4
+  lat_offset: 0.0253         # m; lateral placement: swing foot at XcoM + side * lat_offset
   lat_c_v: 0.0               # extra lateral velocity gain (m per m/s) beyond the XcoM's 1/w0
-  kp_lat: 324.6              # N m per m of lateral foot error
-  kd_lat: 39.0
-  kp_yaw: 106.2
-  kd_yaw: 10.8
+  kp_lat: 277.0              # N m per m of lateral foot error
+  kd_lat: 30.7
+  kp_yaw: 109.4
+  kd_yaw: 15.0
 
 knee:
-  acceptance_angle: 0.147    # knee yields a little in weight acceptance
-  stance_angle: 0.08         # knee locking in stabilization
-  kp_stance: 640.0
-  kd_stance: 40.0
-  propel_angle: 0.40
-  kp_propel: 80.0
-  swing_angle: 1.16          # flexion for foot clearance, then extension before landing
-  kp_swing: 139.6
+  acceptance_angle: 0.1468   # knee yields a little in weight acceptance
+  stance_angle: 0.0686       # knee locking in stabilization
+  kp_stance: 356.1449
+  kd_stance: 43.9444
+  propel_angle: 0.4317
+  kp_propel: 63.5883
+  swing_angle: 1.0912        # flexion for foot clearance, then extension before landing
+  kp_swing: 131.7522
   kd_swing: 8.0
-  extend_after: 0.25         # s after lift-off the knee starts extending ...
-  extend_ramp: 0.12          # ... over this time, to
+  extend_after: 0.1858       # s after lift-off the knee starts extending ...
+  extend_ramp: 0.1486        # ... over this time, to
   landing_angle: 0.05        # (knee extension reflex before landing)
-  kp_extend: 234.9
+  kp_extend: 235.0849
   kd_extend: 20.0
+  c_ground: 3.0              # rad more swing flexion per rad of incline, up or down (foot clearance on slopes)
 
 ankle:
-  swing_foot_pitch: -0.0488  # rad world foot pitch in swing (toe up for heel strike)
+  swing_foot_pitch: 0.042    # rad world foot pitch in swing (toe up for heel strike)
   kp_swing: 80.0
   kd_swing: 4.0
-  kp_stance: 251.8           # stance ankle stiffness: the CoP rolls heel to toe
+  kp_stance: 142.5009        # stance ankle stiffness: the CoP rolls heel to toe
   kd_stance: 20.0
   kp_roll: 40.0
   kd_roll: 2.0
@@ -96,13 +95,13 @@ ankle:
 
 cfv:
   kind: "off"                # pi | off | path to a learned CFV checkpoint
-  kp: 13.2
-  ki: 4.93
-  max_torque: 21.8
+  kp: 83.4
+  ki: 88.5
+  max_torque: 60.0
   update_period: 0.025       # s; a new CFV action every 25 ms, held in between (paper IV-C)
 
 xcom:
-  step_duration: 0.21        # s, hand_tuned's (the PSO's f2 used it); this gait's own measured "contact" is 0.202 s
+  step_duration: 0.48        # s, the ΔXcom reference's stance: evaluate.py's measured "contact" per step (0.484 s)
 
 holds:                       # passive joints: abdomen z/y/x, then per arm shoulder_y/x, elbow
   posture: [0.0, 0.0, 0.0, 0.0, 0.1, -0.3, 0.0, -0.1, -0.3]
