@@ -1,8 +1,7 @@
 # EM-RL of the learned CFV reflexes a = theta^T Phi(s) on rough ground (paper Sec. IV, V-B).
-# These defaults trained the shipped reflex (checkpoints/cfv_rough.pt, ~13 min on 2 cores):
-#   .venv/bin/python scripts/train.py trainer=emrl seed=0
-# On 300 fresh 4 cm terrains this reflex (and seeds 1, 2) walks no better than CFV off: the falls
-# are runaways the ankle cannot stop (docs/experiments.md, "How this gait falls").
+# The shipped reflex (checkpoints/cfv_rough.pt, on the walking `optimized`) is these defaults with
+# half the episodes: .venv/bin/python scripts/train.py trainer=emrl seed=0 trainer.episodes=240
+# (23 min on 2 cores beside an evaluation; README, Rough ground, for what it changes).
 # The paper's protocol, for comparison: trainer.K=1 trainer.terrains=1 trainer.common_terrain=false
 #   trainer.memory_updates=null trainer.max_height=0.04 (one episode per update, best sigma of all).
 name: emrl
