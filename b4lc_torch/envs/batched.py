@@ -171,8 +171,7 @@ class BipedEnv(EnvBase):
         self._pelvis = model.body("pelvis").id
         self._states_out = np.zeros((n, k, nstate))
         self._sensors_out = np.zeros((n, k, model.nsensordata))
-        self._attached = np.zeros(n, dtype=bool)
-        self._attached_ids: list[int] = []  # np.flatnonzero(self._attached), kept up to date
+        self._attached_ids: list[int] = []  # sorted: the robots handed out through env.physics[i]
         # Physics time of one step, for the divergence test.
         self._step_time = self.n_substeps * model.opt.timestep
         # Done and not reset since (no longer simulated), and how it ended. Written in place (an
@@ -202,10 +201,10 @@ class BipedEnv(EnvBase):
     # -- simulation -------------------------------------------------------------------------
 
     def _attach(self, i: int) -> None:
-        if not self._attached[i]:
+        ids, j = self._attached_ids, bisect.bisect_left(self._attached_ids, i)
+        if j == len(ids) or ids[j] != i:
             self._write_physics(i)
-            self._attached[i] = True
-            bisect.insort(self._attached_ids, i)
+            ids.insert(j, i)
 
     def _write_physics(self, i: int) -> None:
         physics = self._suite_envs[i].physics
@@ -294,9 +293,8 @@ class BipedEnv(EnvBase):
         diverged = self._advance(~held)
         row, obs = self._packed.gather(self._rows, out=self._row), self._readings
         self._steps.update(self._time, obs["foot_force"], obs["foot_pos"])
-        if diverged.any():
-            for i in np.flatnonzero(diverged):
-                self._suite_envs[i].physics.diverged = True
+        for i in np.flatnonzero(diverged):
+            self._suite_envs[i].physics.diverged = True
         terminated = (diverged | (ended_before & self._terminated)
                       | readings.fallen(obs["pelvis_pos"], obs["pelvis_rpy"], **self._fall_limits,
                                       ground=self.tasks[0].ground_height(obs["pelvis_pos"][:, 0])))
