@@ -42,6 +42,17 @@ def test_lock_hip_retraction_draws_the_target_back_during_heel_strike():
     assert (R.swing_hip(~hs, hs, torch.zeros(1, 2), target, thigh, rate, fp, torch.tensor([[0.0, 0.02]]))[1] == 0).all()
 
 
+def test_foot_placement_target_simbicon_law_and_its_cap():
+    offset, velocity = torch.tensor([[0.1], [0.0]]), torch.tensor([[1.2], [2.2]])
+    # theta = 0.1 + 0.5 * d + 0.3 * v, returned with the thigh sign (forward negative)
+    free = R.foot_placement_target(0.1, 0.5, 0.3, offset, velocity)
+    assert free[:, 0].tolist() == pytest.approx([-(0.1 + 0.05 + 0.36), -(0.1 + 0.66)])
+    # max_angle caps the fast robot's placement only; a per-robot [B, 1] cap works the same
+    for cap in (0.6, torch.tensor([[0.6], [0.6]])):
+        capped = R.foot_placement_target(0.1, 0.5, 0.3, offset, velocity, cap)
+        assert capped[:, 0].tolist() == pytest.approx([-0.51, -0.6])
+
+
 def test_lateral_foot_placement_targets_xcom_plus_offset():
     fp = dict(config()["foot_placement"], kp_lat=100.0, kd_lat=10.0, lat_offset=0.1, lat_c_v=0.0)
     side = torch.tensor([1.0, -1.0])

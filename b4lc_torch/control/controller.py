@@ -57,7 +57,7 @@ PRESET_KEYS = {
     "xcom": ("step_duration",),
     "holds": ("posture", "kp_abdomen", "kd_abdomen", "kp_arm", "kd_arm"),
 }
-OPTIONAL_KEYS = {"knee": ("extend_thigh", "c_ground"), "foot_placement": ("c_ground", "retraction"), "posture": ("c_ground",),
+OPTIONAL_KEYS = {"knee": ("extend_thigh", "c_ground"), "foot_placement": ("c_ground", "retraction", "max_angle"), "posture": ("c_ground",),
                  "ankle": ("c_ground",)}
 
 
@@ -197,7 +197,7 @@ class B4LC(TensorDictModuleBase):
             # speeds up over it: place it further forward by c_ground rad per rad of incline.
             theta0 = theta0 - fp["c_ground"] * s["ground_pitch"]
         swing_target = R.foot_placement_target(theta0, fp["c_d"], fp["c_v"], com_f[:, None] - foot_f,
-                                               vel_f[:, None])  # [B, 1]
+                                               vel_f[:, None], fp.get("max_angle"))  # [B, 1]
 
         # -- locomotion modes, SPGs and walking phases --------------------------------------
         next_phase = self.phases(phase, s["phase_time"], s["leg_clock"], contact, thigh, swing_target,

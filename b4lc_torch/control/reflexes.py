@@ -28,13 +28,18 @@ def lock_hip(target: torch.Tensor, thigh: torch.Tensor, thigh_rate: torch.Tensor
 
 
 def foot_placement_target(theta0: float, c_d: float, c_v: float, offset: torch.Tensor,
-                          velocity: torch.Tensor) -> torch.Tensor:
+                          velocity: torch.Tensor, max_angle=None) -> torch.Tensor:
     """Swing-thigh target theta = theta0 + c_d d + c_v v (SIMBICON-style foot placement).
 
     ``offset`` is the centre of mass relative to the stance foot and ``velocity`` the CoM velocity
-    along the same axis. Returned with the thigh-angle sign (forward placement is negative).
+    along the same axis. ``max_angle`` (rad, optional): theta at most this, so that a fast body
+    (after a forward push) gets a foot that still reaches the ground, not one thrown far ahead
+    and high, onto which the body drops. Returned with the thigh-angle sign (forward is negative).
     """
-    return -(theta0 + c_d * offset + c_v * velocity)
+    theta = theta0 + c_d * offset + c_v * velocity
+    if max_angle is not None:
+        theta = torch.minimum(theta, torch.as_tensor(max_angle, dtype=theta.dtype))
+    return -theta
 
 
 def trunk_posture(pitch: torch.Tensor, roll: torch.Tensor, yaw: torch.Tensor, rate: torch.Tensor,

@@ -6,7 +6,8 @@
 #     --iterations 25 --seed 2 --cfv off --gait-weight 2 --gains <25 values> --range <9 values>
 # (the full command: docs/experiments.md). Late-swing leg retraction (foot_placement.retraction)
 # chosen on 2 cm rough ground, seeds 6000-6059, and the swing knee's slope term (knee.c_ground) on
-# 5° slopes, seeds 0-7 (docs/experiments.md). Units: s, rad, N, N m, m/s.
+# 5° slopes, seeds 0-7, the foot-placement cap (foot_placement.max_angle) on 200 / 300 N forward
+# pushes, seeds 0-29 (docs/experiments.md). Units: s, rad, N, N m, m/s.
 control_timestep: 0.002      # s; must equal the env's control_timestep
 v_ref: 1.2                   # m/s, reference walking speed (paper Section VI-A)
 contact_force: 60.0          # N under heel + toe that counts as ground contact
@@ -51,6 +52,8 @@ foot_placement:              # swing leg: theta = theta0 + c_d d + c_v v (sagitt
   kp: 209.794                # Lock Hip gains
   kd: 56.7617
   retraction: 10.0           # rad/s the Lock Hip target moves back in heel strike (late-swing leg retraction)
+  max_angle: 0.6             # rad, theta at most this: after a forward push the foot still reaches the ground
+                             #   (never reached walking unpushed on flat ground; push recovery, docs/experiments.md)
   clearance_angle: 0.0       # rad thigh flexion the swing leg reaches at least (0: off)
   kp_swing: 179.5491         # soft guidance towards the target while Active Hip Swing drives
   kd_swing: 16.4
