@@ -7,7 +7,7 @@
 # (the full command: docs/experiments.md). Late-swing leg retraction (foot_placement.retraction)
 # chosen on 2 cm rough ground, seeds 6000-6059, and the swing knee's slope term (knee.c_ground) on
 # 5° slopes, seeds 0-7, the foot-placement cap (foot_placement.max_angle) on 200 / 300 N forward
-# pushes, seeds 0-29 (docs/experiments.md). Units: s, rad, N, N m, m/s.
+# pushes, a batched grid on seeds 0-239 (docs/experiments.md). Units: s, rad, N, N m, m/s.
 control_timestep: 0.002      # s; must equal the env's control_timestep
 v_ref: 1.2                   # m/s, reference walking speed (paper Section VI-A)
 contact_force: 60.0          # N under heel + toe that counts as ground contact
