@@ -1,13 +1,16 @@
 # B4LC, hand-tuned: the paper's "non-optimized" baseline and the base of PSO and EM-RL. A WALK: no
-# flight phase, double support, a crouched knee (see the README's gait report). Reflex gains, phase
-# switches and motor-pattern amplitudes searched from the previous walk preset with the gait report
-# in the fitness (CFV off, flat ground, 2026-12-17):
-#   python scripts/tune_reflexes.py --preset <this, before> --particles 20 --seeds 2 --seconds 12
-#     --iterations 25 --seed 2 --cfv off --gait-weight 2 --gains <25 values> --range <9 values>
-# (the full command: docs/experiments.md). Late-swing leg retraction (foot_placement.retraction)
-# chosen on 2 cm rough ground, seeds 6000-6059, and the swing knee's slope term (knee.c_ground) on
-# 5° slopes, seeds 0-7, the foot-placement cap (foot_placement.max_angle) on 200 / 300 N forward
-# pushes, a batched grid on seeds 0-239 (docs/experiments.md). Units: s, rad, N, N m, m/s.
+# flight phase, double support 23 % and stance 61 % of the stride (human: 20-24 %, 60-62 %), the
+# stance knee flexed 0.42 rad at most, peak foot force 1.6 body weights (README, gait report).
+# 22 values (phase switches, knee, swing hip, Leg Propel and Active Hip Swing amplitudes and timing,
+# trunk pitch) searched from hand_tuned_crouched with the gait report in the fitness (CFV off, flat
+# ground, 2026-12-17, 21 min):
+#   python scripts/tune_reflexes.py --preset hand_tuned_crouched --particles 24 --seeds 3 --seconds 12
+#     --iterations 40 --seed 7 --cfv off --gait-weight 3 --gains <25 values> --range <25 ranges>
+# (the full command: docs/experiments.md, "A straighter walk"), values rounded to 4 digits. The
+# rest comes from hand_tuned_crouched: late-swing leg retraction (foot_placement.retraction, chosen
+# on 2 cm rough ground, seeds 6000-6059), the swing knee's slope term (knee.c_ground, 5° slopes,
+# seeds 0-7) and the foot-placement cap (foot_placement.max_angle, 200 / 300 N forward pushes,
+# seeds 0-239). Units: s, rad, N, N m, m/s.
 control_timestep: 0.002      # s; must equal the env's control_timestep
 v_ref: 1.2                   # m/s, reference walking speed (paper Section VI-A)
 contact_force: 60.0          # N under heel + toe that counts as ground contact
@@ -18,9 +21,9 @@ modes:
   first_swing_leg: right
 
 phases:
-  propel_angle: 0.1772       # rad thigh angle behind the body that starts propulsion
-  max_propulsion: 0.25       # s; propulsion ends by then if the other leg supports
-  min_swing: 0.1613          # s before a swing leg may strike the ground
+  propel_angle: 0.148        # rad thigh angle behind the body that starts propulsion
+  max_propulsion: 0.1779     # s; propulsion ends by then if the other leg supports
+  min_swing: 0.1979          # s before a swing leg may strike the ground
   lock_margin: 0.05          # rad before the swing target at which heel strike (Lock Hip) begins
   landing_offset: -0.2       # m; contact lands the foot unless it is further than this behind the CoM (see phases.py)
   max_swing: 0.6             # s; ... or after this long in the air (no endless wait on a foot behind the body)
@@ -28,14 +31,14 @@ phases:
 motor_patterns:
   # [T_a1, T_a2, A_a, T_h1, T_h2, A_h]: Leg Propel (ankle) and Active Hip Swing (hip).
   # T1, T2 are fractions of the constant T3; A is a fraction of max_torque (bounds: Eq. (4)).
-  params: [0.3, 0.7, 0.4038, 0.2, 0.4937, 0.1722]
+  params: [0.3, 0.7, 0.4727, 0.2242, 0.4641, 0.1673]
   lp_duration: 0.25          # T3 of Leg Propel, s
   ahs_duration: 0.35         # T3 of Active Hip Swing, s
   lp_max_torque: 200.0       # N m (the ankle_y limit)
   ahs_max_torque: 300.0      # N m (the hip_y limit)
 
 posture:                     # trunk pitch / roll / yaw through the supporting hip(s)
-  pitch_ref: 0.0195
+  pitch_ref: 0.09792
   kp_pitch: 901.3
   kd_pitch: 100.0
   kp_roll: 1500.0
@@ -44,18 +47,18 @@ posture:                     # trunk pitch / roll / yaw through the supporting h
   kd_yaw: 15.7
 
 foot_placement:              # swing leg: theta = theta0 + c_d d + c_v v (sagittal); XcoM-based (lateral)
-  theta0: 0.1113             # cyclic walking ...
+  theta0: 0.134              # cyclic walking ...
   start_theta0: 0.2          # ... reached from this value (initiation, first steps)
   ramp_time: 2.0             # s of cyclic walking
   c_d: -0.0335
-  c_v: 0.2809
-  kp: 209.794                # Lock Hip gains
-  kd: 56.7617
+  c_v: 0.2637
+  kp: 254.1                  # Lock Hip gains
+  kd: 54.19
   retraction: 10.0           # rad/s the Lock Hip target moves back in heel strike (late-swing leg retraction)
   max_angle: 0.6             # rad, theta at most this: after a forward push the foot still reaches the ground
                              #   (never reached walking unpushed on flat ground; push recovery, docs/experiments.md)
   clearance_angle: 0.0       # rad thigh flexion the swing leg reaches at least (0: off)
-  kp_swing: 179.5491         # soft guidance towards the target while Active Hip Swing drives
+  kp_swing: 205.1            # soft guidance towards the target while Active Hip Swing drives
   kd_swing: 16.4
   lat_offset: 0.0253         # m; lateral placement: swing foot at XcoM + side * lat_offset
   lat_c_v: 0.0               # extra lateral velocity gain (m per m/s) beyond the XcoM's 1/w0
@@ -65,19 +68,19 @@ foot_placement:              # swing leg: theta = theta0 + c_d d + c_v v (sagitt
   kd_yaw: 15.0
 
 knee:
-  acceptance_angle: 0.1468   # knee yields a little in weight acceptance
-  stance_angle: 0.0686       # knee locking in stabilization
-  kp_stance: 356.1449
-  kd_stance: 43.9444
-  propel_angle: 0.4317
-  kp_propel: 63.5883
-  swing_angle: 1.0912        # flexion for foot clearance, then extension before landing
-  kp_swing: 131.7522
+  acceptance_angle: 0.1664   # knee yields a little in weight acceptance
+  stance_angle: 0.0142       # knee locking in stabilization
+  kp_stance: 327.3
+  kd_stance: 33.21
+  propel_angle: 0.8177
+  kp_propel: 309.7
+  swing_angle: 1.179         # flexion for foot clearance, then extension before landing
+  kp_swing: 116.6
   kd_swing: 8.0
-  extend_after: 0.1858       # s after lift-off the knee starts extending ...
-  extend_ramp: 0.1486        # ... over this time, to
+  extend_after: 0.1462       # s after lift-off the knee starts extending ...
+  extend_ramp: 0.1777        # ... over this time, to
   landing_angle: 0.05        # (knee extension reflex before landing)
-  kp_extend: 235.0849
+  kp_extend: 194.9
   kd_extend: 20.0
   c_ground: 3.0              # rad more swing flexion per rad of incline, up or down (foot clearance on slopes)
 
@@ -85,7 +88,7 @@ ankle:
   swing_foot_pitch: 0.042    # rad world foot pitch in swing (toe up for heel strike)
   kp_swing: 80.0
   kd_swing: 4.0
-  kp_stance: 142.5009        # stance ankle stiffness: the CoP rolls heel to toe
+  kp_stance: 135.7           # stance ankle stiffness: the CoP rolls heel to toe
   kd_stance: 20.0
   kp_roll: 40.0
   kd_roll: 2.0
@@ -105,7 +108,7 @@ cfv:
   update_period: 0.025       # s; a new CFV action every 25 ms, held in between (paper IV-C)
 
 xcom:
-  step_duration: 0.48        # s, the ΔXcom reference's stance: evaluate.py's measured "contact" per step (0.484 s)
+  step_duration: 0.45        # s, the ΔXcom reference's stance: evaluate.py's measured "contact" per step (0.452 s)
 
 holds:                       # passive joints: abdomen z/y/x, then per arm shoulder_y/x, elbow
   posture: [0.0, 0.0, 0.0, 0.0, 0.1, -0.3, 0.0, -0.1, -0.3]

@@ -1,7 +1,8 @@
-# B4LC with the PSO-optimized motor patterns of the walk (hand_tuned.yaml; every other value is
-# hand_tuned's as it was then: hand_tuned has since gained foot_placement.max_angle, a cap flat
-# walking never reaches, so Table I is unaffected): .venv/bin/python scripts/train.py trainer=pso seed=0 trainer.k2=3 trainer.k3=500
-# trainer.k5=0.004 trainer.episodes_per_particle=1 trainer.final_validation=10
+# B4LC with the PSO-optimized motor patterns of the crouched walk (hand_tuned_crouched.yaml, then
+# named hand_tuned; every other value is its own as it was then: it has since gained
+# foot_placement.max_angle, a cap flat walking never reaches, so Table I is unaffected). The run,
+# with the base named as it is now: .venv/bin/python scripts/train.py trainer=pso seed=0 trainer.k2=3 trainer.k3=500
+# trainer.k5=0.004 trainer.episodes_per_particle=1 trainer.final_validation=10 trainer.base_controller=hand_tuned_crouched
 # trainer.export_preset=b4lc_torch/presets/optimized.yaml (200 x 20, switch at 160; 80 min on 2
 # workers, 52 min of it beside other simulations; 2026-12-17). The final validation picked the
 # global best (mean fitness 2.56 over 10 fresh episodes, best single test 3.28). The swarm switches
