@@ -1,9 +1,9 @@
-# B4LC, hand-tuned: the paper's "non-optimized" baseline and the base of PSO and EM-RL. A WALK: no
-# flight phase, double support 23 % and stance 61 % of the stride (human: 20-24 %, 60-62 %), the
-# stance knee flexed 0.42 rad at most, peak foot force 1.6 body weights (README, gait report).
-# 22 values (phase switches, knee, swing hip, Leg Propel and Active Hip Swing amplitudes and timing,
-# trunk pitch) searched from hand_tuned_crouched with the gait report in the fitness (CFV off, flat
-# ground, 2026-12-17, 21 min):
+# B4LC, hand-tuned: the paper's "non-optimized" baseline and the base of the PSO (trainer=pso). A
+# WALK: no flight phase, double support 23 % and stance 61 % of the stride (human: 20-24 %,
+# 60-62 %), the stance knee flexed 0.42-0.43 rad at most, peak foot force 1.6 body weights (README,
+# gait report). 25 values (phase switches, knee, swing hip, ankle stiffness, Leg Propel and Active
+# Hip Swing amplitudes and timing, trunk pitch; 22 of them moved) searched from hand_tuned_crouched
+# with the gait report in the fitness (CFV off, flat ground, 2026-12-17, 21 min):
 #   python scripts/tune_reflexes.py --preset hand_tuned_crouched --particles 24 --seeds 3 --seconds 12
 #     --iterations 40 --seed 7 --cfv off --gait-weight 3 --gains <25 values> --range <25 ranges>
 # (the full command: docs/experiments.md, "A straighter walk"), values rounded to 4 digits. The
