@@ -248,6 +248,11 @@ def fitness_terms(td: TensorDictBase, v_ref: float = V_REF, dt: float | None = N
       steps) as one effort term. In this controller Lock Hip is a PD reflex whose torque (f4)
       hardly depends on the motor patterns, so f4 alone does not make PSO prefer less torque;
       per step rather than per second, so a slower cadence does not look cheaper.
+    * ``f6`` (not in the paper; weight ``k6``, 0 by default): ``(V_ref - mean_i V_i)^2`` over
+      f3's samples, the squared error of the mean speed that Table I's velocity deviation
+      measures. f3 is mostly the speed's swing within each step (≈ 0.04 (m/s)^2 on a walk, of
+      which a 0.04 m/s slower mean adds 0.0016), so f3 alone hardly tells the swarm the mean
+      speed is off. No cyclic-walking sample: ``V_ref^2``.
     """
     mask = episode_mask(td)
     samples = sample_mask(td, dt=dt)
@@ -258,21 +263,24 @@ def fitness_terms(td: TensorDictBase, v_ref: float = V_REF, dt: float | None = N
     n_cyc = cyc.sum(1)
     f3 = torch.where(n_cyc > 0, _masked_sum(err2, cyc) / n_cyc.clamp_min(1),
                      torch.full_like(s_w, float(v_ref) ** 2))
+    mean_v = _masked_sum(forward_speed(td), cyc) / n_cyc.clamp_min(1)
+    f6 = torch.where(n_cyc > 0, (v_ref - mean_v) ** 2, torch.full_like(s_w, float(v_ref) ** 2))
     f4 = _masked_sum(lock_hip_torque(td), mask) / mask.sum(1).clamp_min(1)
     f5 = _masked_sum(sagittal_torque(td), samples) / s_w.clamp_min(1.0)
     return TensorDict({"f1": s_w.clone(), "f2": f2, "f3": f3.to(s_w.dtype), "f4": f4.to(s_w.dtype),
-                       "f5": f5.to(s_w.dtype),
+                       "f5": f5.to(s_w.dtype), "f6": f6.to(s_w.dtype),
                        "walking_steps": s_w, "fell": fell(td), "n_samples": samples.sum(1),
                        "n_cyclic": n_cyc}, batch_size=s_w.shape)
 
 
 def fitness(td: TensorDictBase, k1: float = 1.0, k2: float = 1.0, k3: float = 1.0, k4: float = 1.0,
-            k5: float = 0.0, v_ref: float = V_REF, dt: float | None = None) -> TensorDict:
+            k5: float = 0.0, k6: float = 0.0, v_ref: float = V_REF, dt: float | None = None) -> TensorDict:
     """Eq. (5), ``F = k1 f1 - k2 f2 - k3 f3 - k4 f4`` per robot (higher is better), ``- k5 f5``
-    when the effort term is on (``k5`` > 0): the :func:`fitness_terms` TensorDict ``[B]`` plus
-    ``"fitness"``."""
+    when the effort term is on (``k5`` > 0) and ``- k6 f6`` when the mean-speed term is
+    (``k6`` > 0): the :func:`fitness_terms` TensorDict ``[B]`` plus ``"fitness"``."""
     out = fitness_terms(td, v_ref=v_ref, dt=dt)
-    out.set("fitness", k1 * out["f1"] - k2 * out["f2"] - k3 * out["f3"] - k4 * out["f4"] - k5 * out["f5"])
+    out.set("fitness", k1 * out["f1"] - k2 * out["f2"] - k3 * out["f3"] - k4 * out["f4"]
+            - k5 * out["f5"] - k6 * out["f6"])
     return out
 
 

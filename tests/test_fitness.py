@@ -137,6 +137,19 @@ def test_f5_sagittal_hip_and_ankle_torque_per_walking_step_at_25ms():
     assert (F.fitness(td, **k)["fitness"] - F.fitness(td, **k, k5=0.5)["fitness"]).item() == pytest.approx(30.0)
 
 
+def test_f6_squared_error_of_the_mean_cyclic_speed():
+    td = make_td(B=2, T=50, dt=0.005)
+    speed = torch.where(torch.arange(50) % 2 == 0, 0.6, 1.4)   # swings ±0.4 about 1.0 m/s
+    td["com_vel"][..., 0] = speed
+    td["com_vel"][1, :, 0] = 1.2
+    terms = F.fitness_terms(td, v_ref=1.2)
+    assert terms["f6"][0].item() == pytest.approx(0.04)         # the mean, not the swing
+    assert terms["f3"][0].item() == pytest.approx(0.04 + 0.16)  # the samples' squared error
+    assert terms["f6"][1].item() == pytest.approx(0.0)
+    k = dict(k1=0.0, k2=0.0, k3=0.0, k4=0.0, v_ref=1.2)
+    assert F.fitness(td, **k, k6=100.0)["fitness"][0].item() == pytest.approx(-4.0)
+
+
 def test_flight_fraction_counts_cyclic_rows_with_no_foot_down():
     td = make_td(B=2, T=20, dt=0.002)
     force = torch.zeros(2, 20, 4)

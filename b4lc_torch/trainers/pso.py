@@ -66,7 +66,7 @@ __all__ = ["PSO_KEYS", "PSOSettings", "MotorPatternProblem", "PSOTrainer", "epis
            "resolve_preset", "run_pso"]
 
 PSO_KEYS = ("name", "n_particles", "iterations", "switch_iteration", "w_global", "w_local", "c1",
-            "c2", "vmax_fraction", "bound_handling", "k1", "k2", "k3", "k4", "k5", "v_ref", "bounds",
+            "c2", "vmax_fraction", "bound_handling", "k1", "k2", "k3", "k4", "k5", "k6", "v_ref", "bounds",
             "steps", "time_limit", "base_controller", "export_preset", "num_threads",
             "episodes_per_particle", "reevaluate_best", "workers", "backend", "final_validation")
 #: Settings a resumed run may change (the rest must match the checkpoint).
@@ -74,7 +74,7 @@ PSO_MUTABLE = ("iterations", "export_preset", "num_threads", "workers", "backend
 VALIDATION_STREAM = 1  # episode_seed stream of the final validation (iterations use stream 0)
 PSO_COLUMNS = (["iteration", "best_so_far", "mean", "min", "max", "std", "iteration_best",
                 "n_finite", "inertia", "mean_walking_steps", "max_walking_steps", "fell",
-                "mean_f1", "mean_f2", "mean_f3", "mean_f4", "mean_f5", "best_evaluations", "control_steps", "seconds"]
+                "mean_f1", "mean_f2", "mean_f3", "mean_f4", "mean_f5", "mean_f6", "best_evaluations", "control_steps", "seconds"]
                + [f"best_{n}" for n in PARAM_NAMES])
 
 
@@ -108,6 +108,7 @@ class PSOSettings:
     reevaluate_best: int = 0
     workers: int = 1
     k5: float = 0.0
+    k6: float = 0.0
     final_validation: int = 0
     backend: str = "local"
 
@@ -115,7 +116,7 @@ class PSOSettings:
     def from_config(cls, t: Mapping[str, Any]) -> PSOSettings:
         check_keys(t, PSO_KEYS)
         optional = ("export_preset", "num_threads", "episodes_per_particle", "reevaluate_best",
-                    "workers", "k5", "final_validation", "backend")
+                    "workers", "k5", "k6", "final_validation", "backend")
         missing = [k for k in PSO_KEYS if k not in t and k not in optional]
         if missing:
             raise ConfigError(f"trainer.{missing[0]}: missing setting")
@@ -148,6 +149,7 @@ class PSOSettings:
             workers=check_int(t, "workers", ge=1) if t.get("workers") is not None else 1,
             backend=check_choice(t, "backend", BACKENDS) if t.get("backend") is not None else "local",
             k5=check_float(t, "k5", ge=0.0) if t.get("k5") is not None else 0.0,
+            k6=check_float(t, "k6", ge=0.0) if t.get("k6") is not None else 0.0,
             final_validation=(check_int(t, "final_validation", ge=0)
                               if t.get("final_validation") is not None else 0))
 
@@ -195,8 +197,8 @@ class MotorPatternProblem:
         steps: walking steps that end an episode as a success (30 in the paper).
         time_limit: seconds after which an episode is cut (safety net; the fitness uses the
             steps up to it).
-        weights: ``(k1, k2, k3, k4)`` of Eq. (5), optionally ``k5`` (effort term,
-            :func:`~b4lc_torch.fitness.fitness_terms`).
+        weights: ``(k1, k2, k3, k4)`` of Eq. (5), optionally ``k5`` (effort term) and ``k6``
+            (mean-speed term; :func:`~b4lc_torch.fitness.fitness_terms`).
         v_ref: reference speed of Eq. (8).
         num_threads: env stepping threads (default: all cores).
         compile: ``torch.compile`` the controller (see :class:`~b4lc_torch.control.B4LC`).
@@ -318,7 +320,7 @@ class PSOTrainer:
             s.lower, s.upper, n_particles=s.n_particles, c1=s.c1, c2=s.c2, inertia=self.inertia,
             bound_handling=s.bound_handling, vmax_fraction=s.vmax_fraction, seed=self.seed)
         self.problem = MotorPatternProblem(self.base_config, steps=s.steps, time_limit=s.time_limit,
-                                           weights=(s.k1, s.k2, s.k3, s.k4, s.k5), v_ref=s.v_ref,
+                                           weights=(s.k1, s.k2, s.k3, s.k4, s.k5, s.k6), v_ref=s.v_ref,
                                            num_threads=s.num_threads, compile=self.run["compile"],
                                            episodes=s.episodes_per_particle, workers=s.workers,
                                            backend=s.backend, ray_address=self.run["ray"]["address"])
@@ -357,7 +359,7 @@ class PSOTrainer:
                "mean_walking_steps": _nanmean(result["walking_steps"]),
                "max_walking_steps": float(result["walking_steps"].max()),
                "fell": int(result["fell"].sum()),
-               **{f"mean_{k}": _nanmean(result[k]) for k in ("f1", "f2", "f3", "f4", "f5")},
+               **{f"mean_{k}": _nanmean(result[k]) for k in ("f1", "f2", "f3", "f4", "f5", "f6")},
                "best_evaluations": self.searcher.best_evaluations,
                "control_steps": int(result["control_steps"][0]),
                "seconds": time.perf_counter() - t0,

@@ -19,6 +19,8 @@ k4: 0.02
 k5: 0.0                    # effort term, not in the paper (0 = Eq. (5)): - k5 * |torque| of the sagittal
                            #   hips and ankles accumulated per walking step (~2,200 N m at 25 ms samples,
                            #   Table I's torque columns); f4 hardly depends on the motor patterns
+k6: 0.0                    # mean-speed term, not in the paper (0 = Eq. (5)): - k6 * (V_ref - mean V)^2 in cyclic
+                           #   walking, Table I's velocity deviation; f3 is mostly the speed's swing in each step
 v_ref: 1.2                 # m/s (Sec. VI-A)
 bounds:                    # search space, Eq. (4): [lower, upper]
   T_a1: [0.0, 0.6]
