@@ -124,11 +124,11 @@ class CFVSlot(nn.Module):
     """Adapter from a :class:`CFVNetwork` to the B4LC ``cfv`` slot.
 
     The slot's signature is ``(state [B, 2, 3], error [B, 1], integral [B, 1]) -> [B, 2]``
-    ankle torques; the learned reflex of Eq. (10) uses the per-leg state only (``error`` and
+    ankle torques (``[B, 2, 2]`` with a second, foot-placement output); the learned reflex of Eq. (10) uses the per-leg state only (``error`` and
     ``integral``, the PI baseline's inputs, are ignored).
 
     :attr:`episode_theta` selects the parameters: ``None`` uses the network's own (mean)
-    ``theta``; a ``[B, n_features]`` tensor gives robot ``b`` of the batched env its own
+    ``theta``; a ``[B, n_params]`` tensor gives robot ``b`` of the batched env its own
     ``theta_b`` (K exploratory EM-RL episodes run side by side in one env, via the network's
     batched-theta forward).
     """
@@ -139,15 +139,15 @@ class CFVSlot(nn.Module):
         self.episode_theta: Tensor | None = None
 
     @property
-    def n_features(self) -> int:
-        return self.net.n_features
+    def n_params(self) -> int:
+        return self.net.n_params
 
     def set_episode_theta(self, theta: Tensor | None) -> None:
-        """Per-robot parameters ``[B, n_features]`` for the next episodes, or ``None``."""
+        """Per-robot parameters ``[B, n_params]`` for the next episodes, or ``None``."""
         if theta is not None:
             theta = torch.as_tensor(theta).detach()
-            if theta.ndim != 2 or theta.shape[1] != self.n_features:
-                raise ValueError(f"episode theta must have shape [B, {self.n_features}], "
+            if theta.ndim != 2 or theta.shape[1] != self.n_params:
+                raise ValueError(f"episode theta must have shape [B, {self.n_params}], "
                                  f"got {tuple(theta.shape)}")
         self.episode_theta = theta
 
@@ -167,8 +167,13 @@ def cfv_layout(net: CFVNetwork) -> dict[str, Any]:
     b = net.basis
     return {"theta": net.theta.detach().cpu().clone(), "centers_per_dim": list(b.centers_per_dim),
             "low": list(b.low), "high": list(b.high), "width_factor": float(b.width_factor),
-            "n_legs": int(net.n_legs), "output_scale": float(net.output_scale),
-            "max_torque": net.max_torque}
+            "n_legs": int(net.n_legs), "n_outputs": int(net.n_outputs),
+            "output_scale": _plain(net.output_scale), "max_torque": _plain(net.max_torque)}
+
+
+def _plain(value: float | tuple[float, ...] | None) -> float | list[float] | None:
+    """A per-output setting as a float (one output), a list (several) or None."""
+    return None if value is None else (float(value) if isinstance(value, (int, float)) else list(value))
 
 
 def cfv_from_layout(layout: Mapping[str, Any], where: str = "cfv") -> CFVSlot:
@@ -181,16 +186,17 @@ def cfv_from_layout(layout: Mapping[str, Any], where: str = "cfv") -> CFVSlot:
     try:
         basis = RBFBasis(layout["centers_per_dim"], layout["low"], layout["high"],
                          float(layout["width_factor"]))
-        mt = layout["max_torque"]
-        net = CFVNetwork(basis, n_legs=int(layout["n_legs"]), output_scale=float(layout["output_scale"]),
-                         max_torque=None if mt is None else float(mt))
+        # Checkpoints written before the second output have no "n_outputs": the ankle alone.
+        net = CFVNetwork(basis, n_legs=int(layout["n_legs"]), n_outputs=int(layout.get("n_outputs", 1)),
+                         output_scale=layout["output_scale"], max_torque=layout["max_torque"])
     except (TypeError, ValueError) as err:
         raise CheckpointError(f"{where}: invalid CFV layout ({err})") from None
     theta = layout["theta"]
-    if not isinstance(theta, Tensor) or tuple(theta.shape) != (net.n_features,):
+    if not isinstance(theta, Tensor) or tuple(theta.shape) != (net.n_params,):
         shape = tuple(theta.shape) if isinstance(theta, Tensor) else type(theta).__name__
         raise CheckpointError(f"{where}: theta has shape {shape}, the RBF grid "
-                              f"{list(layout['centers_per_dim'])} needs ({net.n_features},)")
+                              f"{list(layout['centers_per_dim'])} with {net.n_outputs} output(s) "
+                              f"needs ({net.n_params},)")
     if not bool(torch.isfinite(theta).all()):
         raise CheckpointError(f"{where}: theta holds non-finite values")
     with torch.no_grad():

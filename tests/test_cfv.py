@@ -110,6 +110,27 @@ def test_cfv_batched_theta_equals_loop():
         net(s1, thetas[:3])
 
 
+def test_second_output_is_its_own_linear_map_of_the_same_features():
+    one = CFVNetwork(RBFBasis((2, 5, 2)), output_scale=2.0, max_torque=60.0)
+    two = CFVNetwork(RBFBasis((2, 5, 2)), n_outputs=2, output_scale=(2.0, 0.01), max_torque=(60.0, 0.02))
+    assert two.n_params == 2 * two.n_features == 40
+    K = 3
+    g = torch.Generator().manual_seed(5)
+    thetas = torch.randn(K, 40, generator=g) * torch.tensor([1.0] * 20 + [5.0] * 20)
+    s = _states(K)
+    a = two(s, thetas)
+    assert a.shape == (K, 2, 2)
+    torch.testing.assert_close(a[..., 0], one(s, thetas[:, :20]))            # output 0: the ankle
+    raw = (two.features(s) * thetas[:, None, 20:]).sum(-1) * 0.01
+    torch.testing.assert_close(a[..., 1], raw.clamp(-0.02, 0.02))            # own scale and clamp
+    assert (a[..., 1].abs() == 0.02).any()
+    torch.testing.assert_close(two(s, thetas, clamp=False)[..., 1], raw)
+    with pytest.raises(ValueError, match="theta must end with dim 40"):
+        two(s, thetas[:, :20])
+    with pytest.raises(ValueError, match="output_scale must have 2 entries"):
+        CFVNetwork(n_outputs=2, output_scale=(1.0, 2.0, 3.0))
+
+
 def test_random_init_is_seeded():
     a = CFVNetwork(init_std=0.5, seed=7).theta
     b = CFVNetwork(init_std=0.5, seed=7).theta

@@ -9,7 +9,7 @@ import yaml
 from torchrl.envs import TransformedEnv
 from torchrl.envs.utils import step_mdp
 
-from b4lc_torch.control import STATE, UNITS, MotorPatterns, load_config, load_controller, sigmoid_pattern
+from b4lc_torch.control import B4LC, STATE, UNITS, MotorPatterns, load_config, load_controller, sigmoid_pattern
 from b4lc_torch.control import modes as M
 from b4lc_torch.control.modes import LocomotionModes
 from b4lc_torch.control.phases import (HEEL_STRIKE, LEG_SWING, PROPULSION, STABILIZATION,
@@ -320,7 +320,6 @@ def test_bad_first_swing_leg():
         LocomotionModes(0.3, 0.6, "middle")
     config = load_config("hand_tuned")
     config["modes"]["first_swing_leg"] = "both"
-    from b4lc_torch.control import B4LC
     with pytest.raises(ValueError):
         B4LC(config)
 
@@ -539,6 +538,36 @@ def test_initiation_push_and_cfv_only_in_cyclic_walking(pol, batch4):
     assert (cfv[[2, 3]] != 0).any()
     assert out["b4lc", "activity", "initiation_push"][1].any()  # the legs on the ground
     assert not out["b4lc", "activity", "cfv"][1].any()
+
+
+class _ConstantCFV(torch.nn.Module):
+    """A CFV slot with a second output: ankle torque 0, foot-placement offset ``place`` per leg."""
+
+    def __init__(self, place):
+        super().__init__()
+        self.place = place
+
+    def forward(self, state, error, integral):
+        return torch.stack([torch.zeros_like(state[..., 0]), torch.full_like(state[..., 0], self.place)], -1)
+
+
+def test_cfv_second_output_moves_the_swing_target_forward_in_cyclic_walking(batch4):
+    """Robot 3 (cyclic walking, right leg in heel strike): a held placement offset of 0.1 rad
+    moves its Lock Hip target 0.1 rad forward; a new CFV action is held only in cyclic walking
+    (robot 1, walking initiation, keeps 0)."""
+    cfg = load_config("hand_tuned")
+    base = B4LC(cfg, cfv=_ConstantCFV(0.0))
+    moved = B4LC(cfg, cfv=_ConstantCFV(0.1))
+    td = batch4.clone()
+    td["b4lc", "cfv_clock"][:] = 1.0                          # every robot is due a new action
+    out = _run(moved, td)
+    assert out["next", "b4lc", "cfv_place"][:, 0].tolist() == pytest.approx([0.0, 0.0, 0.1, 0.1])
+    held = td.clone()
+    held["b4lc", "cfv_place"][:] = 0.1
+    lh0, lh1 = _run(base, td)["b4lc", "lock_hip_torque"], _run(moved, held)["b4lc", "lock_hip_torque"]
+    kp = cfg["foot_placement"]["kp"]
+    assert (lh0[3, 0] - lh1[3, 0]).item() == pytest.approx(kp * 0.1, rel=1e-4)  # target -0.1 rad: more flexion
+    assert out["b4lc", "torque", "cfv"].abs().max().item() == 0.0
 
 
 def test_compiled_controller_matches_eager(batch4):

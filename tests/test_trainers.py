@@ -196,12 +196,34 @@ def test_load_cfv_checkpoint(emrl_run):
     assert out.shape == (3, 2)
     assert torch.allclose(out, trainer.net(state))
     # per-robot theta (the batched-theta forward used by K exploratory episodes)
-    theta = torch.randn(3, slot.n_features)
+    theta = torch.randn(3, slot.n_params)
     slot.set_episode_theta(theta)
     assert torch.allclose(slot(state, err, integral)[1], trainer.net(state[1:2], theta[1:2])[0])
     slot.set_episode_theta(None)
     # fits the controller's cfv slot
     B4LC(load_config("hand_tuned"), cfv=slot)
+
+
+def test_emrl_with_a_placement_output_learns_and_loads_both_outputs(tmp_path):
+    """trainer.placement_scale adds the swing foot-placement output: theta holds two blocks of
+    the RBF features, the checkpoint rebuilds the same two-output network, and the slot fits
+    the controller."""
+    run_dir = tmp_path / "run"
+    trainer = make_trainer(make_cfg(run_dir, *EMRL_TINY, "trainer.placement_scale=0.004",
+                                    "trainer.max_placement=0.1", "trainer.episodes=2",
+                                    "trainer.eval_every=0", "compile=false"))
+    trainer.train()
+    n = trainer.net.n_features
+    assert trainer.net.n_outputs == 2 and trainer.net.theta.shape == (2 * n,)
+    slot = load_cfv_checkpoint(run_dir / "checkpoint.pt")
+    assert torch.equal(slot.net.theta.detach(), trainer.net.theta.detach())
+    assert slot.net.output_scale == (1.0, 0.004) and slot.net.max_torque == (60.0, 0.1)
+    state = torch.randn(3, 2, 3) * torch.tensor([0.2, 1.0, 0.5])
+    out = slot(state, torch.zeros(3, 1), torch.zeros(3, 1))
+    assert out.shape == (3, 2, 2) and torch.allclose(out, trainer.net(state))
+    B4LC(load_config("hand_tuned"), cfv=slot)
+    with pytest.raises(ConfigError, match="trainer.placement_scale"):
+        make_trainer(make_cfg(tmp_path / "bad", *EMRL_TINY, "trainer.placement_scale=-1"))
 
 
 def test_load_cfv_checkpoint_errors(emrl_run, pso_run, tmp_path):

@@ -31,6 +31,7 @@ STATE = {
     "leg_clock": ((2,), torch.float32),  # time since the leg's heel strike (stance) or lift-off
     "cfv_integral": ((1,), torch.float32), "cfv_hold": ((2,), torch.float32),
     "cfv_clock": ((1,), torch.float32),
+    "cfv_place": ((1,), torch.float32),  # rad, the CFV's swing foot-placement offset (second output)
     "ground_pitch": ((1,), torch.float32),  # world pitch of the ground under the feet (< 0 uphill)
 }
 # Time constant (s) of the ground-pitch estimate from the soles lying flat on the ground.
@@ -141,6 +142,17 @@ class B4LC(TensorDictModuleBase):
 
     # -- control step -------------------------------------------------------------------------
 
+    @staticmethod
+    def _cfv_outputs(out: torch.Tensor, lead: torch.Tensor, cyclic: torch.Tensor
+                     ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The CFV slot's output split into ankle torques ``[B, 2]`` and the swing foot-placement
+        offset ``[B, 1]`` (rad, added to ``theta0``): a slot with a second output per leg
+        (``[B, 2, 2]``) places the swing foot by the supporting legs' (``lead``) value, in cyclic
+        walking only; an ankle-only slot (``[B, 2]``, the paper) leaves the placement alone."""
+        if out.dim() == 2:
+            return out, torch.zeros_like(out[:, :1])
+        return out[..., 0], (lead * out[..., 1]).sum(-1, keepdim=True) * cyclic
+
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         if td.get(("b4lc", "mode"), None) is None:
             raise KeyError('B4LC: the tensordict has no controller state ("b4lc", "mode"): add the primer, '
@@ -191,7 +203,7 @@ class B4LC(TensorDictModuleBase):
         # of cyclic walking (the short steps of fast walking would topple a slow robot).
         cyclic = (s["mode"] == M.CYCLIC_WALKING).float()
         ramp = 1.0 - cyclic * (s["mode_time"] / fp["ramp_time"]).clamp(0, 1)
-        theta0 = fp["theta0"] + (fp["start_theta0"] - fp["theta0"]) * ramp
+        theta0 = fp["theta0"] + (fp["start_theta0"] - fp["theta0"]) * ramp + s["cfv_place"]
         if fp.get("c_ground") is not None:
             # Uphill the swing foot meets the ground early, short of its target, and the body
             # speeds up over it: place it further forward by c_ground rad per rad of incline.
@@ -276,18 +288,20 @@ class B4LC(TensorDictModuleBase):
         integral = torch.where(mode == M.CYCLIC_WALKING, (s["cfv_integral"] + error * dt).clamp(-1, 1),
                                s["cfv_integral"])
         cfv_clock = s["cfv_clock"] + dt
+        cyclic_now = (mode == M.CYCLIC_WALKING).float()
         if self.cfv is None:
-            cfv_hold = torch.zeros_like(s["cfv_hold"])
+            cfv_hold, cfv_place = torch.zeros_like(s["cfv_hold"]), torch.zeros_like(s["cfv_place"])
         else:
             due = cfv_clock >= self.cfv_period - 1e-6
-            cfv_hold = torch.where(due, self.cfv(cfv_state, error, integral), s["cfv_hold"])
+            cfv_hold, cfv_place = self._cfv_outputs(self.cfv(cfv_state, error, integral), lead, cyclic_now)
+            cfv_hold = torch.where(due, cfv_hold, s["cfv_hold"])
+            cfv_place = torch.where(due, cfv_place, s["cfv_place"])
             cfv_clock = torch.where(due, torch.zeros_like(cfv_clock), cfv_clock)
         on_ground = (contact | stance | pr).float() * walking
         ground_share = on_ground / on_ground.sum(-1, keepdim=True).clamp_min(1)
         # CFV regulates the speed of cyclic walking. Walking initiation has its own push: ankle
         # dorsi-flexion moves the centre of pressure behind the CoM so that the body falls forward
         # into the first step (the tibialis anterior burst of human gait initiation).
-        cyclic_now = (mode == M.CYCLIC_WALKING).float()
         tau_cfv = cfv_hold * ground_share * cyclic_now
         tau_push = an["initiation_torque"] * ground_share * (mode == M.INITIATION).float()
 
@@ -307,7 +321,7 @@ class B4LC(TensorDictModuleBase):
         td.set("action", action)
         new_state = {"mode": mode, "mode_time": mode_time, "phase": phase, "phase_time": phase_time,
                      "leg_clock": leg_clock, "cfv_integral": integral, "cfv_hold": cfv_hold,
-                     "cfv_clock": cfv_clock, "ground_pitch": ground}
+                     "cfv_clock": cfv_clock, "cfv_place": cfv_place, "ground_pitch": ground}
         for k, v in new_state.items():
             td.set(("next", "b4lc", k), v)
         td.set(("b4lc", "delta_xcom"), delta_xcom)

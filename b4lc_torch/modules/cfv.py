@@ -22,6 +22,11 @@ row expressed in that leg's own stance frame) and the output has shape
 and the per-leg state already carries the side information, which halves the
 dimension of the parameter space EM-RL has to explore.  The map stays linear
 in ``theta`` (before the optional torque clamp).
+
+Beyond the paper, ``n_outputs = 2`` adds a second output per leg from the same features:
+B4LC (:mod:`b4lc_torch.control.controller`) adds the stance legs' value to the swing leg's
+foot-placement angle, so that the reflex also acts where the step is placed, not only
+through the ankle's short contact (``trainer.placement_scale`` of ``trainer=emrl``).
 """
 
 from __future__ import annotations
@@ -43,6 +48,11 @@ def _as_tuple(x, n: int, name: str) -> tuple[float, ...]:
     if len(x) != n:
         raise ValueError(f"{name} must have {n} entries, got {len(x)}.")
     return x
+
+
+def _const(like: torch.Tensor, values: Sequence[float]) -> torch.Tensor:
+    """``values`` (one per output) as a tensor of ``like``'s dtype and device."""
+    return torch.tensor(values, dtype=like.dtype, device=like.device)
 
 
 class RBFBasis(nn.Module):
@@ -130,17 +140,22 @@ class RBFBasis(nn.Module):
 class CFVNetwork(nn.Module):
     """CFV reflex policy ``a = output_scale * theta^T Phi(s)``, Eq. (10).
 
-    ``theta`` is an ``nn.Parameter`` of shape ``[n_features]`` shared by all
-    legs; the input state is per leg, ``[..., n_legs, state_dim]`` and the
-    output torque ``[..., n_legs]`` in N*m (see the module docstring).
+    ``theta`` is an ``nn.Parameter`` of shape ``[n_params]`` shared by all legs; the input state
+    is per leg, ``[..., n_legs, state_dim]`` and the output ``[..., n_legs]`` (the paper's ankle
+    torque in N*m, ``n_outputs = 1``) or ``[..., n_legs, n_outputs]``: with ``n_outputs > 1``
+    ``theta`` holds one block of ``n_features`` weights per output (``n_params = n_outputs *
+    n_features``, output-major), each output its own linear map of the same features (see the
+    module docstring; B4LC reads a second output as a swing foot-placement offset).
 
     Args:
         basis: the feature map; a default :class:`RBFBasis` if ``None``.
         n_legs: number of legs (rows of the state), 2 for the biped.
-        output_scale: torque per unit of ``theta^T Phi`` [N*m].
-        max_torque: if given, outputs are clamped to ``[-max_torque, max_torque]``.
+        output_scale: output per unit of ``theta^T Phi`` [N*m], one value or one per output.
+        max_torque: if given, outputs are clamped to ``[-max_torque, max_torque]`` (one value
+            or one per output).
         init_std: std of the random initial ``theta`` (0 -> zeros).
         seed: seed for the random initialisation (own generator).
+        n_outputs: outputs per leg (1: the paper's ankle torque).
     """
 
     def __init__(
@@ -148,19 +163,27 @@ class CFVNetwork(nn.Module):
         basis: RBFBasis | None = None,
         *,
         n_legs: int = 2,
-        output_scale: float = 1.0,
-        max_torque: float | None = None,
+        output_scale: float | Sequence[float] = 1.0,
+        max_torque: float | Sequence[float] | None = None,
         init_std: float = 0.0,
         seed: int | None = None,
+        n_outputs: int = 1,
     ) -> None:
         super().__init__()
         self.basis = basis if basis is not None else RBFBasis()
         self.n_legs = int(n_legs)
-        self.output_scale = float(output_scale)
-        if max_torque is not None and not max_torque > 0:
-            raise ValueError(f"max_torque must be > 0 or None, got {max_torque}.")
-        self.max_torque = None if max_torque is None else float(max_torque)
-        theta = torch.zeros(self.basis.n_features, dtype=self.basis.centers.dtype)
+        if int(n_outputs) < 1:
+            raise ValueError(f"n_outputs must be >= 1, got {n_outputs}.")
+        self.n_outputs = int(n_outputs)
+        scale = _as_tuple(output_scale, self.n_outputs, "output_scale")
+        self.output_scale = scale[0] if self.n_outputs == 1 else scale
+        if max_torque is not None:
+            limits = _as_tuple(max_torque, self.n_outputs, "max_torque")
+            if not all(m > 0 for m in limits):
+                raise ValueError(f"max_torque must be > 0 or None, got {max_torque}.")
+            max_torque = limits[0] if self.n_outputs == 1 else limits
+        self.max_torque = max_torque
+        theta = torch.zeros(self.n_outputs * self.basis.n_features, dtype=self.basis.centers.dtype)
         if init_std > 0:
             g = torch.Generator().manual_seed(0 if seed is None else int(seed))
             theta = init_std * torch.randn(theta.shape, generator=g, dtype=theta.dtype)
@@ -169,6 +192,11 @@ class CFVNetwork(nn.Module):
     @property
     def n_features(self) -> int:
         return self.basis.n_features
+
+    @property
+    def n_params(self) -> int:
+        """Length of ``theta``: ``n_outputs * n_features``."""
+        return self.n_outputs * self.n_features
 
     def features(self, s: torch.Tensor) -> torch.Tensor:
         """``Phi(s)``: ``[..., n_legs, state_dim] -> [..., n_legs, n_features]``."""
@@ -181,14 +209,15 @@ class CFVNetwork(nn.Module):
     def forward(
         self, s: torch.Tensor, theta: torch.Tensor | None = None, *, clamp: bool = True
     ) -> torch.Tensor:
-        """Ankle torques ``[..., n_legs]`` for states ``s`` of shape ``[..., n_legs, 3]``.
+        """Outputs ``[..., n_legs]`` (``[..., n_legs, n_outputs]`` if ``n_outputs > 1``) for
+        states ``s`` of shape ``[..., n_legs, 3]``.
 
         Args:
             s: per-leg reflex state.
-            theta: ``None`` (use ``self.theta``), a vector ``[n_features]``
-                (broadcast over all of ``s``), or a batch ``[*B, n_features]``
+            theta: ``None`` (use ``self.theta``), a vector ``[n_params]``
+                (broadcast over all of ``s``), or a batch ``[*B, n_params]``
                 of parameter vectors whose batch dims ``B`` are a leading
-                prefix of ``s.shape[:-2]`` -- e.g. ``theta[K, F]`` with
+                prefix of ``s.shape[:-2]`` -- e.g. ``theta[K, P]`` with
                 ``s[K, 2, 3]`` or ``s[K, T, 2, 3]`` evaluates K different
                 policies (K exploratory episodes in one batched env) in one call.
             clamp: apply the ``max_torque`` clamp (the map is linear in
@@ -197,25 +226,33 @@ class CFVNetwork(nn.Module):
         phi = self.features(s)  # [..., n_legs, F]
         if theta is None:
             theta = self.theta
-        if theta.shape[-1] != self.n_features:
-            raise ValueError(f"theta must end with dim {self.n_features}, got {tuple(theta.shape)}.")
+        if theta.shape[-1] != self.n_params:
+            raise ValueError(f"theta must end with dim {self.n_params}, got {tuple(theta.shape)}.")
         tb = theta.shape[:-1]
         sb = phi.shape[:-2]
         if len(tb) > len(sb) or tuple(sb[: len(tb)]) != tuple(tb):
             raise ValueError(
                 f"theta batch dims {tuple(tb)} must be a leading prefix of the state batch dims {tuple(sb)}."
             )
-        theta = theta.reshape(tuple(tb) + (1,) * (phi.ndim - 1 - len(tb)) + (self.n_features,))
-        a = (phi * theta.to(phi.dtype)).sum(-1)
-        if self.output_scale != 1.0:
-            a = a * self.output_scale
+        if self.n_outputs == 1:
+            theta = theta.reshape(tuple(tb) + (1,) * (phi.ndim - 1 - len(tb)) + (self.n_features,))
+            a = (phi * theta.to(phi.dtype)).sum(-1)
+            if self.output_scale != 1.0:
+                a = a * self.output_scale
+            if clamp and self.max_torque is not None:
+                a = a.clamp(-self.max_torque, self.max_torque)
+            return a
+        # One block of weights per output: [*B, 1.., 1 (legs), O, F] against phi [..., legs, 1, F].
+        theta = theta.reshape(tuple(tb) + (1,) * (phi.ndim - 1 - len(tb)) + (self.n_outputs, self.n_features))
+        a = (phi.unsqueeze(-2) * theta.to(phi.dtype)).sum(-1) * _const(phi, self.output_scale)
         if clamp and self.max_torque is not None:
-            a = a.clamp(-self.max_torque, self.max_torque)
+            limit = _const(phi, self.max_torque)
+            a = torch.maximum(torch.minimum(a, limit), -limit)
         return a
 
     def extra_repr(self) -> str:
         return (
-            f"n_features={self.n_features}, n_legs={self.n_legs}, "
+            f"n_features={self.n_features}, n_legs={self.n_legs}, n_outputs={self.n_outputs}, "
             f"output_scale={self.output_scale}, max_torque={self.max_torque}"
         )
 
@@ -229,10 +266,10 @@ def make_cfv_module(
     """Wrap ``net`` as a :class:`~tensordict.nn.TensorDictModule`.
 
     Reads the per-leg state at ``in_key`` and, when present, a per-env
-    parameter vector at ``theta_key`` (shape ``[*batch, n_features]``, e.g.
+    parameter vector at ``theta_key`` (shape ``[*batch, n_params]``, e.g.
     one exploratory ``theta_k`` per env of a batched env); when that entry is
     absent (or ``theta_key is None``) the network's own ``theta`` is used.
-    Writes the ankle torques ``[*batch, n_legs]`` at ``out_key``.
+    Writes the outputs (ankle torques) ``[*batch, n_legs(, n_outputs)]`` at ``out_key``.
     """
     in_keys = [in_key] if theta_key is None else [in_key, theta_key]
     # strict=False: a missing theta entry is passed as None -> net.theta.

@@ -19,7 +19,7 @@ Typical loop (explicit path)::
 
     loss = EMRLLoss(cfv_net, num_best=10, explore_scale=0.5, seed=0)
     while not loss.converged(1e-4):
-        theta_k = loss.explore(K)                    # [K, n_features]
+        theta_k = loss.explore(K)                    # [K, n_params]
         R = run_episodes(theta_k)                    # [K], Eq. (11)/(14)
         loss.add_episodes(theta_k, R)
         diagnostics = loss.update()                  # Eq. (12)/(13), in place

@@ -70,7 +70,8 @@ EMRL_KEYS = ("name", "episodes", "K", "num_best", "explore_scale", "decay", "min
              "max_episodes", "memory_updates", "reward_gain", "rbf", "output_scale", "max_torque",
              "init_std", "max_height", "steps", "time_limit", "base_controller", "eval_every",
              "eval_episodes", "plot_group", "num_threads", "converge_tol", "converge_patience",
-             "common_terrain", "relative_to", "workers", "backend", "terrains", "density")
+             "common_terrain", "relative_to", "workers", "backend", "terrains", "density",
+             "placement_scale", "max_placement")
 EMRL_MUTABLE = ("episodes", "eval_every", "eval_episodes", "plot_group", "num_threads",
                 "converge_tol", "converge_patience", "workers", "backend")
 #: ``trainer.relative_to``: the reference of a common-terrain return.
@@ -131,6 +132,23 @@ class EMRLSettings:
     backend: str = "local"
     terrains: int = 1
     density: float = terrain.DENSITY
+    placement_scale: float | None = None
+    max_placement: float | None = None
+
+    @property
+    def n_outputs(self) -> int:
+        """1: the paper's ankle-only CFV; 2: ankle and swing foot placement."""
+        return 1 if self.placement_scale is None else 2
+
+    def network(self, seed: int) -> CFVNetwork:
+        """The CFV network these settings describe, ``theta`` drawn with ``seed``."""
+        scale, limit = (self.output_scale, self.max_torque)
+        if self.n_outputs == 2:
+            scale = (self.output_scale, self.placement_scale)
+            limit = None if self.max_torque is None else (self.max_torque, self.max_placement)
+        return CFVNetwork(RBFBasis(self.centers_per_dim, self.low, self.high, self.width_factor),
+                          output_scale=scale, max_torque=limit, init_std=self.init_std, seed=seed,
+                          n_outputs=self.n_outputs)
 
     @property
     def updates(self) -> int:
@@ -141,7 +159,7 @@ class EMRLSettings:
         check_keys(t, EMRL_KEYS)
         optional = ("max_episodes", "memory_updates", "plot_group", "num_threads", "max_torque",
                     "converge_tol", "converge_patience", "common_terrain", "relative_to", "workers",
-                    "backend", "terrains", "density")
+                    "backend", "terrains", "density", "placement_scale", "max_placement")
         if not isinstance(t.get("common_terrain", False), bool):
             raise ConfigError(f"trainer.common_terrain: must be true or false, got {t['common_terrain']!r}")
         relative_to = t.get("relative_to") or "mean_policy"
@@ -160,7 +178,12 @@ class EMRLSettings:
             max_episodes = check_int(t, "max_episodes", ge=num_best)
         workers = 1 if t.get("workers") is None else check_int(t, "workers", ge=1)
         terrains = 1 if t.get("terrains") is None else check_int(t, "terrains", ge=1)
+        placement_scale = check_float(t, "placement_scale", gt=0.0, none_ok=True) if "placement_scale" in t else None
+        max_placement = None
+        if placement_scale is not None and t.get("max_torque") is not None:
+            max_placement = check_float(t, "max_placement", gt=0.0)
         return cls(
+            placement_scale=placement_scale, max_placement=max_placement,
             episodes=episodes, K=K, num_best=num_best,
             explore_scale=check_float(t, "explore_scale", gt=0.0),
             decay=check_float(t, "decay", gt=0.0, le=1.0), min_scale=check_float(t, "min_scale", gt=0.0),
@@ -304,9 +327,7 @@ class EMRLTrainer:
         else:
             self.base_config = load_config(s.base_controller)
         self.base_controller = str(ck["base_controller"] if ck is not None else s.base_controller)
-        self.net = CFVNetwork(RBFBasis(s.centers_per_dim, s.low, s.high, s.width_factor),
-                              output_scale=s.output_scale, max_torque=s.max_torque, init_std=s.init_std,
-                              seed=self.seed)
+        self.net = s.network(self.seed)
         self.slot = CFVSlot(self.net)
         self.loss = EMRLLoss(self.net, num_best=s.num_best, explore_scale=s.explore_scale,
                              explore_decay=s.decay, min_scale=s.min_scale, max_episodes=s.max_episodes,

@@ -22,6 +22,9 @@ rbf:                       # RBF grid over s = [x1 CoM-foot (m), x2 CoM velocity
   width_factor: 1.0
 output_scale: 1.0          # N m per unit of theta^T Phi
 max_torque: 60.0           # N m clamp of the CFV torque (null: none)
+placement_scale: null      # beyond the paper: rad per unit of a second output theta_p^T Phi, added to the swing
+                           #   leg's foot-placement angle theta0 (forward > 0); null: the paper's ankle-only CFV
+max_placement: 0.2         # rad clamp of that offset (with max_torque set)
 init_std: 2.0              # theta_0 ~ N(0, init_std^2) ("initialized randomly", Sec. V-B)
 max_height: 0.06           # m, training ground (6 cm: more falls, a clearer signal; tested on 4 cm)
 density: 1.2               # structures per m² of the training ground (the rough task's default)
