@@ -370,12 +370,13 @@ def test_default_configs_match_paper(tmp_path, no_simulation):
     # EM-RL defaults: the shipped run (30 steps end an episode, as the paper); the paper's
     # protocol is the documented override set of emrl.yaml's header.
     em = make_trainer(make_cfg(tmp_path / "e", "trainer=emrl")).settings
-    assert (em.episodes, em.K, em.steps, em.max_height, em.memory_updates) == (480, 8, 30, 0.06, 4)
+    assert (em.episodes, em.K, em.steps, em.max_height, em.memory_updates, em.n_outputs) == (
+        240, 8, 30, 0.10, 4, 2)
     paper = make_trainer(make_cfg(tmp_path / "e1", "trainer=emrl", "trainer.K=1", "trainer.terrains=1",
                                   "trainer.common_terrain=false", "trainer.memory_updates=null",
-                                  "trainer.max_height=0.04")).settings
-    assert (paper.K, paper.terrains, paper.common_terrain, paper.memory_updates, paper.max_height) == (
-        1, 1, False, None, 0.04)
+                                  "trainer.max_height=0.04", "trainer.placement_scale=null")).settings
+    assert (paper.K, paper.terrains, paper.common_terrain, paper.memory_updates, paper.max_height,
+            paper.n_outputs) == (1, 1, False, None, 0.04, 1)
     with initialize_config_dir(config_dir=str(CONFIGS), version_base=None):
         assert compose("train", overrides=["trainer=emrl"]).run_dir == "outputs/emrl/seed0"
 

@@ -1,11 +1,13 @@
 # EM-RL of the learned CFV reflexes a = theta^T Phi(s) on rough ground (paper Sec. IV, V-B).
-# The shipped reflex (checkpoints/cfv_rough.pt, on the walking `optimized`) is these defaults with
-# half the episodes: .venv/bin/python scripts/train.py trainer=emrl seed=0 trainer.episodes=240
-# (23 min on 2 cores beside an evaluation; README, Rough ground, for what it changes).
+# The shipped reflex (checkpoints/cfv_rough.pt, on the walk `hand_tuned`, 10 cm ground, ankle torque
+# and swing foot placement) is these defaults: .venv/bin/python scripts/train.py trainer=emrl seed=0
+# (README, Rough ground, for what it changes). The paper's ankle-only CFV: trainer.placement_scale=null.
 # The paper's protocol, for comparison: trainer.K=1 trainer.terrains=1 trainer.common_terrain=false
-#   trainer.memory_updates=null trainer.max_height=0.04 (one episode per update, best sigma of all).
+#   trainer.memory_updates=null (one episode per update, best sigma of all), and for the paper's
+#   task and reflex trainer.max_height=0.04 trainer.placement_scale=null.
 name: emrl
-episodes: 480              # total episodes = explorations (updates = episodes / K)
+episodes: 240              # total episodes = explorations (updates = episodes / K); 480 (seed 0) walked fewer
+                           #   10 cm test seeds than its own 240-episode checkpoint (docs/experiments.md)
 K: 8                       # exploratory episodes per update, run side by side (K=1: the paper's protocol)
 num_best: 10               # sigma of Eq. (13): best episodes used by the update
 explore_scale: 15.0        # std of the parameter-space exploration theta_k = theta + eps (theta in N m)
@@ -22,15 +24,17 @@ rbf:                       # RBF grid over s = [x1 CoM-foot (m), x2 CoM velocity
   width_factor: 1.0
 output_scale: 1.0          # N m per unit of theta^T Phi
 max_torque: 60.0           # N m clamp of the CFV torque (null: none)
-placement_scale: null      # beyond the paper: rad per unit of a second output theta_p^T Phi, added to the swing
-                           #   leg's foot-placement angle theta0 (forward > 0); null: the paper's ankle-only CFV
+placement_scale: 0.004     # beyond the paper: rad per unit of a second output theta_p^T Phi, added to the swing
+                           #   leg's foot-placement angle theta0 (forward > 0), so an exploration of 15 moves
+                           #   the step by 0.06 rad; null: the paper's ankle-only CFV
 max_placement: 0.2         # rad clamp of that offset (with max_torque set)
 init_std: 2.0              # theta_0 ~ N(0, init_std^2) ("initialized randomly", Sec. V-B)
-max_height: 0.06           # m, training ground (6 cm: more falls, a clearer signal; tested on 4 cm)
+max_height: 0.10           # m, training ground: hand_tuned with CFV off walks 98 % of 4 cm and 60 % of 10 cm ground
 density: 1.2               # structures per m² of the training ground (the rough task's default)
 steps: 30                  # walking steps that end an episode (or a fall)
 time_limit: 25.0           # s, safety net
-base_controller: optimized # falls back to hand_tuned (log line) while b4lc_torch/presets/optimized.yaml is missing
+base_controller: hand_tuned # preset name or .yaml path; optimized falls back to hand_tuned (log line) while
+                           #   b4lc_torch/presets/optimized.yaml is missing
 eval_every: 10             # evaluate the mean policy every N updates (0: never)
 eval_episodes: 8           # robots per evaluation
 plot_group: 8              # Fig. 7: episodes per point (null: one point per update; with K=1 try 10)
