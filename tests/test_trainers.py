@@ -36,7 +36,7 @@ PSO_TINY = ["trainer=pso", "trainer.n_particles=4", f"trainer.time_limit={TINY}"
 EMRL_TINY = ["trainer=emrl", "trainer.K=2", "trainer.episodes=4", f"trainer.time_limit={TINY}",
              "trainer.base_controller=hand_tuned", "trainer.eval_every=1", "trainer.num_best=3",
              "trainer.workers=1", "trainer.terrains=1", "trainer.common_terrain=false",
-             "trainer.memory_updates=null", "trainer.eval_episodes=1"]
+             "trainer.memory_updates=null", "trainer.eval_episodes=1", "trainer.placement_scale=null"]
 
 
 def make_cfg(run_dir: Path, *overrides: str, logger: str = "none"):
@@ -209,7 +209,8 @@ def test_emrl_with_a_placement_output_learns_and_loads_both_outputs(tmp_path):
     the RBF features, the checkpoint rebuilds the same two-output network, and the slot fits
     the controller."""
     run_dir = tmp_path / "run"
-    trainer = make_trainer(make_cfg(run_dir, *EMRL_TINY, "trainer.placement_scale=0.004",
+    tiny = [o for o in EMRL_TINY if not o.startswith("trainer.placement_scale")]
+    trainer = make_trainer(make_cfg(run_dir, *tiny, "trainer.placement_scale=0.004",
                                     "trainer.max_placement=0.1", "trainer.episodes=2",
                                     "trainer.eval_every=0", "compile=false"))
     trainer.train()
@@ -223,7 +224,7 @@ def test_emrl_with_a_placement_output_learns_and_loads_both_outputs(tmp_path):
     assert out.shape == (3, 2, 2) and torch.allclose(out, trainer.net(state))
     B4LC(load_config("hand_tuned"), cfv=slot)
     with pytest.raises(ConfigError, match="trainer.placement_scale"):
-        make_trainer(make_cfg(tmp_path / "bad", *EMRL_TINY, "trainer.placement_scale=-1"))
+        make_trainer(make_cfg(tmp_path / "bad", *tiny, "trainer.placement_scale=-1"))
 
 
 def test_load_cfv_checkpoint_errors(emrl_run, pso_run, tmp_path):
