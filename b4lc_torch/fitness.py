@@ -259,12 +259,12 @@ def fitness_terms(td: TensorDictBase, v_ref: float = V_REF, dt: float | None = N
     s_w = walking_steps(td)
     f2 = _masked_sum(delta_xcom(td).abs(), samples) / s_w.clamp_min(1.0)
     cyc = samples & cyclic_walking(td)
-    err2 = (v_ref - forward_speed(td)) ** 2
+    speed = forward_speed(td)
     n_cyc = cyc.sum(1)
-    f3 = torch.where(n_cyc > 0, _masked_sum(err2, cyc) / n_cyc.clamp_min(1),
-                     torch.full_like(s_w, float(v_ref) ** 2))
-    mean_v = _masked_sum(forward_speed(td), cyc) / n_cyc.clamp_min(1)
-    f6 = torch.where(n_cyc > 0, (v_ref - mean_v) ** 2, torch.full_like(s_w, float(v_ref) ** 2))
+    walked = n_cyc > 0
+    not_walked = torch.full_like(s_w, float(v_ref) ** 2)  # f3 and f6 of a robot that never walks
+    f3 = torch.where(walked, _masked_sum((v_ref - speed) ** 2, cyc) / n_cyc.clamp_min(1), not_walked)
+    f6 = torch.where(walked, (v_ref - _masked_sum(speed, cyc) / n_cyc.clamp_min(1)) ** 2, not_walked)
     f4 = _masked_sum(lock_hip_torque(td), mask) / mask.sum(1).clamp_min(1)
     f5 = _masked_sum(sagittal_torque(td), samples) / s_w.clamp_min(1.0)
     return TensorDict({"f1": s_w.clone(), "f2": f2, "f3": f3.to(s_w.dtype), "f4": f4.to(s_w.dtype),

@@ -234,21 +234,16 @@ class CFVNetwork(nn.Module):
             raise ValueError(
                 f"theta batch dims {tuple(tb)} must be a leading prefix of the state batch dims {tuple(sb)}."
             )
-        if self.n_outputs == 1:
-            theta = theta.reshape(tuple(tb) + (1,) * (phi.ndim - 1 - len(tb)) + (self.n_features,))
-            a = (phi * theta.to(phi.dtype)).sum(-1)
-            if self.output_scale != 1.0:
-                a = a * self.output_scale
-            if clamp and self.max_torque is not None:
-                a = a.clamp(-self.max_torque, self.max_torque)
-            return a
         # One block of weights per output: [*B, 1.., 1 (legs), O, F] against phi [..., legs, 1, F].
         theta = theta.reshape(tuple(tb) + (1,) * (phi.ndim - 1 - len(tb)) + (self.n_outputs, self.n_features))
-        a = (phi.unsqueeze(-2) * theta.to(phi.dtype)).sum(-1) * _const(phi, self.output_scale)
+        a = (phi.unsqueeze(-2) * theta.to(phi.dtype)).sum(-1)  # [..., n_legs, n_outputs]
+        scale = _as_tuple(self.output_scale, self.n_outputs, "output_scale")
+        if any(v != 1.0 for v in scale):
+            a = a * _const(phi, scale)
         if clamp and self.max_torque is not None:
-            limit = _const(phi, self.max_torque)
+            limit = _const(phi, _as_tuple(self.max_torque, self.n_outputs, "max_torque"))
             a = torch.maximum(torch.minimum(a, limit), -limit)
-        return a
+        return a[..., 0] if self.n_outputs == 1 else a
 
     def extra_repr(self) -> str:
         return (

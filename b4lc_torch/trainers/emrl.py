@@ -178,7 +178,7 @@ class EMRLSettings:
             max_episodes = check_int(t, "max_episodes", ge=num_best)
         workers = 1 if t.get("workers") is None else check_int(t, "workers", ge=1)
         terrains = 1 if t.get("terrains") is None else check_int(t, "terrains", ge=1)
-        placement_scale = check_float(t, "placement_scale", gt=0.0, none_ok=True) if "placement_scale" in t else None
+        placement_scale = check_float(t, "placement_scale", gt=0.0, none_ok=True)
         max_placement = None
         if placement_scale is not None and t.get("max_torque") is not None:
             max_placement = check_float(t, "max_placement", gt=0.0)
