@@ -113,14 +113,32 @@ def test_knee_swing_flexion_grows_with_the_incline_either_way():
 def test_ankle_swing_foot_pitch_and_stance_compliance():
     an = dict(config()["ankle"], kp_swing=80.0, kd_swing=0.0, kp_stance=200.0, kd_stance=10.0, swing_foot_pitch=-0.1)
     pitch, ankle, rate = torch.tensor([[0.1, 0.0]]), torch.tensor([[0.0, 0.2]]), torch.tensor([[0.0, 1.0]])
-    tau = R.ankle_reflex(T, pitch, torch.zeros(1, 2), ankle, rate, 0.0, an)
+    tau = R.ankle_reflex(T, F, F, pitch, torch.zeros(1, 2), ankle, rate, 0.0, an)
     assert tau[0].tolist() == pytest.approx([80 * -0.2, -200 * 0.2 - 10 * 1.0])
     # On a 0.1 rad uphill (ground pitch -0.1) both targets follow the ground.
-    tau = R.ankle_reflex(T, pitch, torch.zeros(1, 2), ankle, rate, torch.full((1, 1), -0.1), an)
+    tau = R.ankle_reflex(T, F, F, pitch, torch.zeros(1, 2), ankle, rate, torch.full((1, 1), -0.1), an)
     assert tau[0].tolist() == pytest.approx([80 * -0.3, 200 * (-0.1 - 0.2) - 10 * 1.0])
     roll = R.foot_roll(torch.tensor([[0.1, 0.0]]), torch.zeros(1, 2), torch.tensor([[0.0, -0.05]]),
                        torch.zeros(1, 2), dict(an, kp_roll=40.0, kd_roll=0.0))
     assert roll[0].tolist() == pytest.approx([-4.0, 2.0])
+
+
+def test_stance_ankle_reference_per_walking_phase():
+    """Stabilization springs about ``stance_angle`` (dorsi-flexed), propulsion about
+    ``propel_angle`` with ``kp_propel``; weight acceptance about the upright shank (0)."""
+    an = dict(config()["ankle"], kp_stance=200.0, kd_stance=0.0, stance_angle=-0.1, propel_angle=0.3,
+              kp_propel=50.0)
+    ankle = torch.tensor([[-0.2, 0.1]])
+    no = torch.zeros(1, 2, dtype=torch.bool)
+    args = (torch.zeros(1, 2), torch.zeros(1, 2), ankle, torch.zeros(1, 2), 0.0, an)
+    assert R.ankle_reflex(no, no, no, *args)[0].tolist() == pytest.approx([200 * 0.2, 200 * -0.1])
+    assert R.ankle_reflex(no, ~no, no, *args)[0].tolist() == pytest.approx([200 * 0.1, 200 * -0.2])
+    assert R.ankle_reflex(no, no, ~no, *args)[0].tolist() == pytest.approx([50 * 0.5, 50 * 0.2])
+    # Without the optional keys every stance phase springs about 0 with kp_stance.
+    plain = {k: v for k, v in an.items() if k not in ("stance_angle", "propel_angle", "kp_propel")}
+    args = args[:-1] + (plain,)
+    for st, pr in ((no, no), (~no, no), (no, ~no)):
+        assert R.ankle_reflex(no, st, pr, *args)[0].tolist() == pytest.approx([200 * 0.2, 200 * -0.1])
 
 
 def test_standing_balance_moves_the_xcom_to_its_targets():

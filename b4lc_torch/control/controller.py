@@ -59,7 +59,7 @@ PRESET_KEYS = {
     "holds": ("posture", "kp_abdomen", "kd_abdomen", "kp_arm", "kd_arm"),
 }
 OPTIONAL_KEYS = {"knee": ("extend_thigh", "c_ground"), "foot_placement": ("c_ground", "retraction", "max_angle"), "posture": ("c_ground",),
-                 "ankle": ("c_ground",)}
+                 "ankle": ("c_ground", "stance_angle", "propel_angle", "kp_propel")}
 
 
 def check_preset(config: dict) -> None:
@@ -277,8 +277,8 @@ class B4LC(TensorDictModuleBase):
                                                   xcom_l[:, None], self.modes.stance_leg, an)
         # On a slope the ankle targets follow the ground by ankle.c_ground (1: fully, absent: flat).
         follow = ground * an["c_ground"] if an.get("c_ground") is not None else 0.0
-        ankle_y = R.ankle_reflex(swing, foot_pitch, foot_rate, leg_q[..., ANKLE_Y], leg_qd[..., ANKLE_Y],
-                                 follow, an) + balance_y
+        ankle_y = R.ankle_reflex(swing, st, pr, foot_pitch, foot_rate, leg_q[..., ANKLE_Y],
+                                 leg_qd[..., ANKLE_Y], follow, an) + balance_y
         ankle_x = R.foot_roll(side_angle, side_rate, leg_q[..., ANKLE_X], leg_qd[..., ANKLE_X], an)
 
         # Control Forward Velocity at the ankles of legs on the ground, a new action every period.

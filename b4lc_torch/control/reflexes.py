@@ -165,15 +165,25 @@ def knee_reflex(weight_acceptance: torch.Tensor, propulsion: torch.Tensor, leg_s
 
 # -- ankle ----------------------------------------------------------------------------------------
 
-def ankle_reflex(swing: torch.Tensor, foot_pitch: torch.Tensor, foot_rate: torch.Tensor,
-                 ankle: torch.Tensor, ankle_rate: torch.Tensor, ground: torch.Tensor | float,
-                 an: dict) -> torch.Tensor:
+def ankle_reflex(swing: torch.Tensor, stabilization: torch.Tensor, propulsion: torch.Tensor,
+                 foot_pitch: torch.Tensor, foot_rate: torch.Tensor, ankle: torch.Tensor,
+                 ankle_rate: torch.Tensor, ground: torch.Tensor | float, an: dict) -> torch.Tensor:
     """Sagittal ankle torque ``[B, 2]``: the swing foot held at ``swing_foot_pitch`` to the ground
-    (toe up for heel strike), the stance ankle compliant about the angle that keeps the shank
-    upright on that ground (the centre of pressure rolls from heel to toe as the shank rotates
-    over the foot). ``ground`` is the ground's world pitch (0 on flat ground, < 0 uphill)."""
+    (toe up for heel strike), the stance ankle compliant about a reference angle on that ground
+    (``ground``, its world pitch: 0 on flat ground, < 0 uphill; the centre of pressure rolls from
+    heel to toe as the shank rotates over the foot).
+
+    The reference is the angle that keeps the shank upright (0) in weight acceptance and, unless
+    set otherwise, through the rest of stance. Optional per phase, as in human gait: in
+    stabilization ``stance_angle`` (< 0, dorsi-flexed: the shank rotates freely over the foot up
+    to it, then the plantar-flexors load up, the second rocker), in propulsion ``propel_angle``
+    (> 0, plantar-flexed) with stiffness ``kp_propel``, so that the spring pushes with Leg Propel
+    instead of holding the foot flat against it."""
     swing_ankle = pd(an["kp_swing"], an["kd_swing"], an["swing_foot_pitch"] + ground - foot_pitch, foot_rate)
-    stance_ankle = pd(an["kp_stance"], an["kd_stance"], ground - ankle, ankle_rate)
+    reference = torch.where(propulsion, an.get("propel_angle", 0.0),
+                            torch.where(stabilization, an.get("stance_angle", 0.0), 0.0))
+    kp = torch.where(propulsion, an.get("kp_propel", an["kp_stance"]), an["kp_stance"])
+    stance_ankle = pd(kp, an["kd_stance"], ground + reference - ankle, ankle_rate)
     return torch.where(swing, swing_ankle, stance_ankle)
 
 
