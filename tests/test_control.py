@@ -167,9 +167,9 @@ PH = dict(propel_angle=0.25, max_propulsion=0.25, min_swing=0.15, lock_margin=0.
 
 
 def _step(phase, phase_time=(0.05, 0.05), leg_clock=(0.05, 0.05), contact=(True, True),
-          thigh=(0.0, 0.0), target=-0.2, foot_ahead=(0.0, 0.0)):
+          thigh=(0.0, 0.0), target=-0.2, foot_ahead=(0.0, 0.0), **settings):
     """One WalkingPhases step for a single robot, events given per leg."""
-    wp = WalkingPhases(**PH)
+    wp = WalkingPhases(**PH, **settings)
     out = wp(T([phase], torch.int64), T([phase_time]), T([leg_clock]), T([contact], torch.bool),
              T([thigh]), T([[target]]), T([foot_ahead]))
     assert out.dtype == torch.int64 and out.shape == (1, 2)
@@ -206,6 +206,11 @@ def test_propulsion_to_leg_swing_on_lift_off_while_other_supports():
     # safeguard: propulsion time limit
     assert _step([PR, WA], phase_time=(0.26, 0.0), contact=(True, True))[0] == LS
     assert _step([PR, WA], phase_time=(0.24, 0.0), contact=(True, True))[0] == PR
+    # ... which waits until the other leg has supported the body for min_double_support s
+    held = dict(phase_time=(0.26, 0.0), contact=(True, True), min_double_support=0.08)
+    assert _step([PR, WA], leg_clock=(0.3, 0.07), **held)[0] == PR
+    assert _step([PR, WA], leg_clock=(0.3, 0.09), **held)[0] == LS
+    assert _step([PR, WA], leg_clock=(0.3, 0.0), **dict(held, contact=(False, True)))[0] == LS  # lift-off
 
 
 def test_leg_swing_to_heel_strike():

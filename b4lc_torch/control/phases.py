@@ -41,7 +41,9 @@ class WalkingPhases(nn.Module):
         thigh is ``propel_angle`` behind the body while the other leg swings (push-off starts in
         late single support, so Leg Propel acts before and through the double support);
       * propulsion -> leg swing: the foot leaves the ground, or after ``max_propulsion`` s while
-        the other leg supports the body;
+        the other leg supports the body (optionally once it has done so for ``min_double_support``
+        s: a push-off that began in single support does not drop the whole weight onto a leg
+        that has just landed);
       * leg swing -> heel strike: after ``min_swing`` s once the thigh is within
         ``lock_margin`` of its target, or when the Active Hip Swing pattern has ended;
       * leg swing / heel strike -> weight acceptance: foot contact after ``min_swing`` s with the
@@ -57,8 +59,9 @@ class WalkingPhases(nn.Module):
 
     def __init__(self, propel_angle: float, max_propulsion: float, min_swing: float,
                  lock_margin: float, landing_offset: float, max_swing: float,
-                 swing_duration: float):
+                 swing_duration: float, min_double_support: float = 0.0):
         super().__init__()
+        self.min_double_support = min_double_support
         self.landing_offset, self.max_swing = landing_offset, max_swing
         self.propel_angle, self.max_propulsion = propel_angle, max_propulsion
         self.min_swing, self.lock_margin, self.swing_duration = min_swing, lock_margin, swing_duration
@@ -73,8 +76,8 @@ class WalkingPhases(nn.Module):
         wa_to_st = (phase == WEIGHT_ACCEPTANCE) & (other == LEG_SWING)
         st_to_pr = (phase == STABILIZATION) & ((other == WEIGHT_ACCEPTANCE)
                                                | ((thigh > self.propel_angle) & in_swing(other)))
-        pr_to_ls = (phase == PROPULSION) & (~contact | (phase_time > self.max_propulsion)) \
-            & in_stance(other)
+        handed_over = (phase_time > self.max_propulsion) & (leg_clock.flip(-1) >= self.min_double_support)
+        pr_to_ls = (phase == PROPULSION) & (~contact | handed_over) & in_stance(other)
         swung = leg_clock > self.min_swing  # time since lift-off, across leg swing and heel strike
         ls_to_hs = (phase == LEG_SWING) & swung & ((thigh < swing_target + self.lock_margin)
                                                    | (phase_time > self.swing_duration))
