@@ -9,8 +9,9 @@ patterns is ``scripts/train.py trainer=pso``). Every robot of one batched env ru
 B4LC accepts ``[B, 1]`` tensors for the preset values it reads per step, and motor-pattern
 parameters ``motor_patterns.params.<i>`` go in as per-robot ``("b4lc", "motor_params")``. Each
 value is searched within ``--range key=low:high`` or else within ±40 % (at least ±0.05) of the
-preset's value. A particle's fitness, averaged over ``--seeds`` robots on fresh seeds each
-iteration, is the forward distance walked in ``--seconds`` (capped at what walking at V_ref
+preset's value; an optional preset key the preset leaves out (e.g. ``phases.min_double_support``)
+is searched within its ``--range``. A particle's fitness, averaged over ``--seeds`` robots on
+fresh seeds each iteration, is the forward distance walked in ``--seconds`` (capped at what walking at V_ref
 covers, so that running away does not pay) + 10 for 30 steps upright, minus
 
 * ``--gait-weight w`` times the episode's distance from a human-like walk
@@ -36,6 +37,7 @@ from tqdm import tqdm
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from b4lc_torch import evaluation as E  # noqa: E402
 from b4lc_torch.control import B4LC, load_config  # noqa: E402
+from b4lc_torch.control.controller import OPTIONAL_KEYS  # noqa: E402
 from b4lc_torch.control.presets import make_cfv, write_preset  # noqa: E402
 from b4lc_torch.fitness import episode_mask, fell, flight_fraction, mean_speed, walking_steps  # noqa: E402
 from b4lc_torch.optim import ParticleSwarm, make_inertia  # noqa: E402
@@ -104,13 +106,16 @@ def evaluate(base: dict, gains: torch.Tensor, seeds: int, seconds: float, seed: 
 
 
 def search_bounds(base: dict, names: list[str], ranges: dict[str, tuple[float, float]]):
-    """``(low, high)`` [G] of the search: ``ranges`` where given, else ±40 % (at least ±0.05)."""
-    x0 = torch.tensor([get(base, k) for k in names], dtype=torch.float64)
-    half = torch.maximum(0.4 * x0.abs(), torch.full_like(x0, 0.05))
-    low, high = x0 - half, x0 + half
+    """``(low, high)`` [G] of the search: ``ranges`` where given, else ±40 % (at least ±0.05) of
+    the preset's value."""
+    low, high = torch.zeros(len(names), dtype=torch.float64), torch.zeros(len(names), dtype=torch.float64)
     for j, k in enumerate(names):
         if k in ranges:
             low[j], high[j] = ranges[k]
+        else:
+            x0 = get(base, k)
+            half = max(0.4 * abs(x0), 0.05)
+            low[j], high[j] = x0 - half, x0 + half
     return low, high
 
 
@@ -155,7 +160,10 @@ def main() -> None:
         try:
             get(base, k)
         except (KeyError, ValueError, IndexError):
-            raise SystemExit(f"error: {k!r} is not a value of preset {a.preset!r}") from None
+            section, _, name = k.partition(".")
+            if not (k in ranges and name in OPTIONAL_KEYS.get(section, ())):
+                raise SystemExit(f"error: {k!r} is not a value of preset {a.preset!r} "
+                                 "(an optional key needs its --range)") from None
     low, high = search_bounds(base, names, ranges)
     pso = ParticleSwarm(low, high, n_particles=a.particles, seed=a.seed, vmax_fraction=0.2,
                         inertia=make_inertia("linear", n_iterations=a.iterations, w_start=0.8, w_end=0.4))
