@@ -19,7 +19,11 @@ fallen robots keep being simulated (a reset would time resets, not steps).
     (e) the B4LC control step alone          the compiled controller on N robots' observations
 
 Usage:  python scripts/benchmark.py --steps 64000 --sizes 1 8 32 --task walk --output bench.json
-        [--control-timestep 0.01 0.025]
+        [--control-timestep 0.01 0.025] [--rounds 5]
+
+``--rounds R`` also times (d) compiled and its per-call ceiling in turn, R times per N, and reports
+the median of the R ratios: on a machine whose speed drifts between rows this pairs each
+closed-loop timing with a ceiling timed right beside it.
 """
 from __future__ import annotations
 
@@ -27,14 +31,17 @@ import argparse
 import json
 import os
 import platform
+import statistics
 import sys
 import time
+from typing import Callable, NamedTuple
 
 import mujoco
 import numpy as np
 import torch
 from mujoco import rollout as mj_rollout
 from torchrl.envs import DMControlWrapper
+from tqdm import tqdm
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 import suites  # noqa: E402
@@ -62,6 +69,9 @@ def parse_args() -> argparse.Namespace:
                    help="N of rows (d) and (e), each beside the per-call ceiling (a) at the same N")
     p.add_argument("--control-timestep", type=float, nargs="*", default=[],
                    help="extra (b) rows at N = max(--sizes) with these control steps (s; default 0.002)")
+    p.add_argument("--rounds", type=int, default=0,
+                   help="also time (d) compiled and its per-call ceiling in turn this many times per "
+                        "--policy-sizes N and report the median ratio (0: off)")
     p.add_argument("--output", default=None, help="also write the rows and ratios to this JSON")
     return p.parse_args()
 
@@ -90,8 +100,16 @@ def row(name, n, threads, env_steps, physics_steps, timing, **extra) -> dict:
 
 # -- (a) raw mujoco.rollout ---------------------------------------------------------------------
 
-def bench_rollout(task: str, steps: int, nthread: int, seed: int, repeats: int,
-                  per_call: int | None = None, batch: int = ROLLOUT_BATCH) -> dict:
+class Workload(NamedTuple):
+    """A timed job: ``run()`` the timed part, ``setup()`` untimed before each run, ``finish()``
+    releases what it holds and returns the row's counts (``env_steps``, ``physics_steps``, ``fallen``...)."""
+    run: Callable[[], None]
+    setup: Callable[[], None] | None
+    finish: Callable[[], dict]
+
+
+def rollout_workload(task: str, steps: int, nthread: int, seed: int, per_call: int | None = None,
+                     batch: int = ROLLOUT_BATCH) -> Workload:
     """One long rollout of every robot (``batch`` of them), or (``per_call``) one call per control
     step of ``per_call`` physics steps, each starting from the last call's states: what any
     closed-loop env must at least do, with the env's call arguments and no Python around the calls."""
@@ -113,20 +131,37 @@ def bench_rollout(task: str, steps: int, nthread: int, seed: int, repeats: int,
     sensordata = np.empty((batch, nstep, models[0].nsensordata))
     start = initial.copy()
     datas = [mujoco.MjData(models[0]) for _ in range(nthread)]
-    with mj_rollout.Rollout(nthread=nthread if nthread > 1 else 0) as pool:  # persistent pool
-        def run():
-            start[:] = initial
-            for _ in range(calls):
-                pool.rollout(models, datas, start, control, skip_checks=True, nstep=nstep,
-                             initial_warmstart=None, state=state, sensordata=sensordata,
-                             chunk_size=-(-batch // nthread))
-                start[:] = state[:, -1]
-        run()  # warm up the pool
-        timing = best_time(run, repeats)
-    fallen = int((state[:, -1, 1 + 2] < 0.6).sum())  # state = [time, qpos, ...]: pelvis z
-    name = "(a) mujoco.rollout" if per_call is None else f"(a) mujoco.rollout, {nstep} steps a call"
-    return row(name, batch, nthread, calls, batch * calls * nstep, timing,
-               fallen=fallen)
+    pool = mj_rollout.Rollout(nthread=nthread if nthread > 1 else 0)  # persistent pool
+
+    def run():
+        start[:] = initial
+        for _ in range(calls):
+            pool.rollout(models, datas, start, control, skip_checks=True, nstep=nstep,
+                         initial_warmstart=None, state=state, sensordata=sensordata,
+                         chunk_size=-(-batch // nthread))
+            start[:] = state[:, -1]
+
+    def finish():
+        pool.close()
+        return {"threads": nthread, "env_steps": calls, "physics_steps": batch * calls * nstep,
+                "fallen": int((state[:, -1, 1 + 2] < 0.6).sum())}  # state = [time, qpos, ...]: pelvis z
+
+    run()  # warm up the pool
+    return Workload(run, None, finish)
+
+
+def timed_row(name: str, n: int, work: Workload, repeats: int) -> dict:
+    timing = best_time(work.run, repeats, work.setup)
+    counts = work.finish()
+    return row(name, n, counts.pop("threads"), counts.pop("env_steps"), counts.pop("physics_steps"), timing,
+               **counts)
+
+
+def bench_rollout(task: str, steps: int, nthread: int, seed: int, repeats: int,
+                  per_call: int | None = None, batch: int = ROLLOUT_BATCH) -> dict:
+    """Row (a): :func:`rollout_workload` timed."""
+    name = "(a) mujoco.rollout" if per_call is None else f"(a) mujoco.rollout, {per_call} steps a call"
+    return timed_row(name, batch, rollout_workload(task, steps, nthread, seed, per_call, batch), repeats)
 
 
 # -- (b) the project's batched env --------------------------------------------------------------
@@ -196,17 +231,15 @@ def b4lc_factory(compile: bool):
     return factory
 
 
-def bench_policy(policy_factory, task: str, n: int, steps: int, seed: int, repeats: int,
-                 name: str = "(d) env + policy") -> dict:
+def policy_workload(policy_factory, task: str, n: int, steps: int, seed: int) -> Workload:
     """(d) ``policy_factory(env) -> (env, policy, reset)``; steps ``policy`` then
     ``env.step_and_maybe_reset``, no episode ends.
 
     Throughput still counts physics steps, so that (d) / (b) at the same N is the controller's cost.
     """
     base = make_env(task, num_envs=n, seed=seed, **NO_EPISODE_END)
-    n_substeps = base.n_substeps
     env, policy, reset = policy_factory(base)
-    env_steps = steps // (n * n_substeps)
+    env_steps = steps // (n * base.n_substeps)
     box = {}
 
     def run():
@@ -225,11 +258,39 @@ def bench_policy(policy_factory, task: str, n: int, steps: int, seed: int, repea
                 _, box["td"] = env.step_and_maybe_reset(policy(box["td"]))
         box["td"] = reset()
 
-    timing = best_time(run, repeats, setup=setup)
-    fallen = int((box["td"]["pelvis_pos"][:, 2] < 0.6).sum())
-    env.close()
-    return row(name, n, base.num_threads, env_steps, env_steps * n * n_substeps,
-               timing, fallen=fallen)
+    def finish():
+        env.close()
+        return {"threads": base.num_threads, "env_steps": env_steps,
+                "physics_steps": env_steps * n * base.n_substeps,
+                "fallen": int((box["td"]["pelvis_pos"][:, 2] < 0.6).sum())}
+
+    return Workload(run, setup, finish)
+
+
+def bench_policy(policy_factory, task: str, n: int, steps: int, seed: int, repeats: int,
+                 name: str = "(d) env + policy") -> dict:
+    """Row (d): :func:`policy_workload` timed."""
+    work = policy_workload(policy_factory, task, n, steps, seed)
+    return timed_row(name, n, work, repeats)
+
+
+def interleaved_ratio(task: str, n: int, steps: int, seed: int, repeats: int, rounds: int,
+                      per_call: int, policy_factory=None) -> dict:
+    """(d) compiled / the per-call ceiling (a) at the same N, timed ``rounds`` times in turn (each
+    the best of ``repeats``) on one set-up of each: the median and range of the per-round ratios.
+    Rows timed minutes apart scatter with whatever else the machine does; a pair timed back to
+    back shares it. ``policy_factory`` defaults to the compiled B4LC."""
+    ceiling = rollout_workload(task, steps, os.cpu_count() or 1, seed, per_call, batch=n)
+    loop = policy_workload(policy_factory or b4lc_factory(True), task, n, steps, seed)
+    ratios = []
+    for _ in tqdm(range(rounds), desc=f"d/a, N={n}", unit="round", leave=False):
+        rate_a = 1.0 / best_time(ceiling.run, repeats, ceiling.setup)[0]
+        rate_d = 1.0 / best_time(loop.run, repeats, loop.setup)[0]
+        ratios.append(rate_d / rate_a)
+    physics = ceiling.finish()["physics_steps"], loop.finish()["physics_steps"]
+    ratios = [r * physics[1] / physics[0] for r in ratios]  # per physics step, if the counts differ
+    return {"N": n, "rounds": rounds, "median": statistics.median(ratios), "min": min(ratios),
+            "max": max(ratios), "ratios": ratios}
 
 
 def bench_control_step(task: str, n: int, steps: int, seed: int, repeats: int) -> dict:
@@ -310,15 +371,24 @@ def main():
         if r["config"] == "(d) env + B4LC (compiled)":
             ratios[f"d(N={r['N']}) / a({n_substeps} steps a call, N={r['N']})"] = (
                 r["physics_steps_per_s"] / ceilings[r["N"]]["physics_steps_per_s"])
+    interleaved = [] if args.no_policy or args.rounds < 1 else [
+        interleaved_ratio(args.task, n_pol, args.steps, args.seed, args.repeats, args.rounds, n_substeps)
+        for n_pol in args.policy_sizes]
+    for r in interleaved:
+        ratios[f"d(N={r['N']}) / a({n_substeps} steps a call, N={r['N']}), median of {r['rounds']} "
+               "interleaved rounds"] = r["median"]
     print(markdown(rows, a_all))
     for k, v in ratios.items():
         print(f"{k}: {v:.2f}")
+    for r in interleaved:
+        print(f"d/a at N={r['N']}, {r['rounds']} interleaved rounds: median {r['median']:.2f}, "
+              f"range {r['min']:.2f}-{r['max']:.2f}")
     print("Fallen robots at the end of each row:", ", ".join(
         f"{r['config']} N={r['N']}: {r['fallen']}" for r in rows))
     if args.output:
         with open(args.output, "w") as f:
-            json.dump({"args": vars(args), "rows": rows, "ratios": ratios}, f,
-                      indent=2)
+            json.dump({"args": vars(args), "rows": rows, "ratios": ratios, "interleaved": interleaved},
+                      f, indent=2)
 
 
 if __name__ == "__main__":

@@ -23,3 +23,13 @@ def test_benchmark_rows_and_ratios(tmp_path):
         assert r["physics_steps"] == 640, r  # same physics work in every row
         assert r["physics_steps_per_s"] > 0
     assert {"b(N=32) / a(all cores)", "b(N=32) / c", "b(N=32) / a(2 steps a call)"} <= set(result["ratios"])
+
+
+def test_interleaved_ratio_pairs_the_closed_loop_with_its_ceiling():
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import benchmark
+
+    r = benchmark.interleaved_ratio("walk", n=2, steps=400, seed=0, repeats=1, rounds=3, per_call=2,
+                                    policy_factory=benchmark.b4lc_factory(False))
+    assert r["N"] == 2 and r["rounds"] == 3 and len(r["ratios"]) == 3
+    assert 0 < r["min"] <= r["median"] <= r["max"]
