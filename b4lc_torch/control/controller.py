@@ -58,7 +58,8 @@ PRESET_KEYS = {
     "xcom": ("step_duration",),
     "holds": ("posture", "kp_abdomen", "kd_abdomen", "kp_arm", "kd_arm"),
 }
-OPTIONAL_KEYS = {"phases": ("min_double_support",), "knee": ("extend_thigh", "c_ground"), "foot_placement": ("c_ground", "retraction", "max_angle"), "posture": ("c_ground",),
+OPTIONAL_KEYS = {"phases": ("min_double_support",), "knee": ("extend_thigh", "c_ground"),
+                 "foot_placement": ("c_ground", "retraction", "max_angle"), "posture": ("c_ground",),
                  "ankle": ("c_ground", "stance_angle", "propel_angle", "kp_propel")}
 
 
