@@ -83,7 +83,7 @@ knee:
   c_ground: 3.0              # rad more swing flexion per rad of incline, up or down (foot clearance on slopes)
 
 ankle:
-  swing_foot_pitch: 0.042    # rad world foot pitch in swing (toe up for heel strike)
+  swing_foot_pitch: 0.042    # rad world foot pitch in swing (> 0 toe down: this foot lands flat)
   kp_swing: 80.0
   kd_swing: 4.0
   kp_stance: 142.5009        # stance ankle stiffness: the CoP rolls heel to toe

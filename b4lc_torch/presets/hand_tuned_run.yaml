@@ -75,7 +75,7 @@ knee:
   kd_extend: 20.0
 
 ankle:
-  swing_foot_pitch: -0.0488  # rad world foot pitch in swing (toe up for heel strike)
+  swing_foot_pitch: -0.0488  # rad world foot pitch in swing (< 0 toe up, for a heel strike)
   kp_swing: 80.0
   kd_swing: 4.0
   kp_stance: 251.8           # stance ankle stiffness: the CoP rolls heel to toe
