@@ -14,6 +14,7 @@ from b4lc_torch.control import modes as M
 from b4lc_torch.control.modes import LocomotionModes
 from b4lc_torch.control.phases import (HEEL_STRIKE, LEG_SWING, PROPULSION, STABILIZATION,
                                        WEIGHT_ACCEPTANCE, WalkingPhases)
+from b4lc_torch.control.presets import write_preset
 from b4lc_torch.envs.batched import make_env
 
 WA, PR, ST, LS, HS = WEIGHT_ACCEPTANCE, PROPULSION, STABILIZATION, LEG_SWING, HEEL_STRIKE
@@ -502,6 +503,21 @@ def test_partial_reset_keeps_other_robot(closed_loop):
 def test_unknown_preset_lists_available():
     with pytest.raises(ValueError, match="hand_tuned"):
         load_controller("no_such_preset")
+
+
+def test_write_preset_replaces_inline_and_block_lists(tmp_path):
+    """A value is rewritten in place, comments kept, whether the base file writes its list inline
+    (a hand-written preset) or as a block of ``- item`` lines (a PyYAML dump)."""
+    params = [0.1, 0.8, 0.9, 0.1, 0.6, 0.7]
+    for flow in (True, False):
+        base = tmp_path / f"base_{flow}.yaml"
+        base.write_text("# a comment\n" + yaml.safe_dump(load_config("hand_tuned"), sort_keys=False,
+                                                         default_flow_style=None if flow else False))
+        out = write_preset(base, tmp_path / f"out_{flow}.yaml", {"motor_patterns.params": params})
+        assert load_config(out)["motor_patterns"]["params"] == params
+        assert out.read_text().count("\n") < base.read_text().count("\n") + 2 and "# a comment" in out.read_text()
+    dumped = write_preset(load_config("hand_tuned"), tmp_path / "dumped.yaml")
+    assert "params: [" in dumped.read_text() and load_config(dumped) == load_config("hand_tuned")
 
 
 def test_preset_from_yaml_path(tmp_path):

@@ -110,8 +110,17 @@ def test_knee_swing_flexion_grows_with_the_incline_either_way():
     assert up[0].tolist() == pytest.approx([130.0, 130.0]) and down[0].tolist() == pytest.approx([130.0, 130.0])
 
 
+STANCE_REFERENCES = ("stance_angle", "propel_angle", "kp_propel")  # optional ankle keys
+
+
+def plain_ankle(**values):
+    """The preset's ankle section without the per-phase stance references: every stance phase
+    springs about 0 with ``kp_stance``."""
+    return dict({k: v for k, v in config()["ankle"].items() if k not in STANCE_REFERENCES}, **values)
+
+
 def test_ankle_swing_foot_pitch_and_stance_compliance():
-    an = dict(config()["ankle"], kp_swing=80.0, kd_swing=0.0, kp_stance=200.0, kd_stance=10.0, swing_foot_pitch=-0.1)
+    an = plain_ankle(kp_swing=80.0, kd_swing=0.0, kp_stance=200.0, kd_stance=10.0, swing_foot_pitch=-0.1)
     pitch, ankle, rate = torch.tensor([[0.1, 0.0]]), torch.tensor([[0.0, 0.2]]), torch.tensor([[0.0, 1.0]])
     tau = R.ankle_reflex(T, F, F, pitch, torch.zeros(1, 2), ankle, rate, 0.0, an)
     assert tau[0].tolist() == pytest.approx([80 * -0.2, -200 * 0.2 - 10 * 1.0])
@@ -135,7 +144,7 @@ def test_stance_ankle_reference_per_walking_phase():
     assert R.ankle_reflex(no, ~no, no, *args)[0].tolist() == pytest.approx([200 * 0.1, 200 * -0.2])
     assert R.ankle_reflex(no, no, ~no, *args)[0].tolist() == pytest.approx([50 * 0.5, 50 * 0.2])
     # Without the optional keys every stance phase springs about 0 with kp_stance.
-    plain = {k: v for k, v in an.items() if k not in ("stance_angle", "propel_angle", "kp_propel")}
+    plain = {k: v for k, v in an.items() if k not in STANCE_REFERENCES}
     args = args[:-1] + (plain,)
     for st, pr in ((no, no), (~no, no), (no, ~no)):
         assert R.ankle_reflex(no, st, pr, *args)[0].tolist() == pytest.approx([200 * 0.2, 200 * -0.1])

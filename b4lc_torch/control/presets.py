@@ -104,7 +104,7 @@ def write_preset(base: str | Path | dict, path: str | Path, values: dict | None 
         for key, value in values.items():
             section, name = key.split(".")
             config[section][name] = value
-        out = yaml.safe_dump(config, sort_keys=False)
+        out = yaml.safe_dump(config, sort_keys=False, default_flow_style=None)  # lists of numbers inline
         source = ""
     else:
         src = preset_path(base)
@@ -129,7 +129,8 @@ def write_preset(base: str | Path | dict, path: str | Path, values: dict | None 
 
 
 def _replace_line(lines: list[str], section: str, name: str, value: str, src: Path) -> list[str]:
-    """``lines`` with the ``name:`` line of top-level ``section:`` set to ``value`` (its comment kept)."""
+    """``lines`` with the ``name:`` line of top-level ``section:`` set to ``value`` (its comment kept);
+    a block list under it (``- item`` lines) is replaced too."""
     inside = False
     for i, line in enumerate(lines):
         if re.match(rf"^{re.escape(section)}:\s*(#.*)?$", line):
@@ -144,7 +145,8 @@ def _replace_line(lines: list[str], section: str, name: str, value: str, src: Pa
             if m["rest"]:
                 column = len(line.rstrip("\n")) - len(m["rest"].lstrip())  # keep the comment's column
                 new += " " * max(1, column - len(new)) + m["rest"].lstrip()
-            lines = list(lines)
-            lines[i] = new + "\n"
-            return lines
+            end = i + 1
+            while not m["value"].strip() and end < len(lines) and re.match(r"^[ \t]*- ", lines[end]):
+                end += 1
+            return list(lines[:i]) + [new + "\n"] + list(lines[end:])
     raise ValueError(f"{src}: no {section}.{name} to replace")

@@ -1,0 +1,118 @@
+# B4LC, a walk of quick short steps (named hand_tuned until 2026-12-17, when the heel-strike walk
+# hand_tuned.yaml was searched from it; the shipped EM-RL CFV reflex was learned on it). A WALK:
+# no flight phase, double support 23 % and stance 61 % of the stride (human: 20-24 %, 60-62 %), the stance knee flexed 0.42-0.43 rad at most, peak foot force 1.6 body weights (README,
+# gait report). 25 values (phase switches, knee, swing hip, ankle stiffness, Leg Propel and Active
+# Hip Swing amplitudes and timing, trunk pitch; 22 of them moved) searched from hand_tuned_crouched
+# with the gait report in the fitness (CFV off, flat ground, 2026-12-17, 21 min):
+#   python scripts/tune_reflexes.py --preset hand_tuned_crouched --particles 24 --seeds 3 --seconds 12
+#     --iterations 40 --seed 7 --cfv off --gait-weight 3 --gains <25 values> --range <25 ranges>
+# (the full command: docs/experiments.md, "A straighter walk"), values rounded to 4 digits. The
+# rest comes from hand_tuned_crouched: late-swing leg retraction (foot_placement.retraction, chosen
+# on 2 cm rough ground, seeds 6000-6059), the swing knee's slope term (knee.c_ground, 5° slopes,
+# seeds 0-7) and the foot-placement cap (foot_placement.max_angle, 200 / 300 N forward pushes,
+# seeds 0-239). It misses two human-walk bounds: step 0.37 s and 1.6 body weights. Units: s, rad, N, N m, m/s.
+control_timestep: 0.002      # s; must equal the env's control_timestep
+v_ref: 1.2                   # m/s, reference walking speed (paper Section VI-A)
+contact_force: 60.0          # N under heel + toe that counts as ground contact
+
+modes:
+  standing_time: 0.3         # s of quiet standing before walking initiation
+  shift_time: 0.6            # s of weight shift onto the stance leg before the first step
+  first_swing_leg: right
+
+phases:
+  propel_angle: 0.148        # rad thigh angle behind the body that starts propulsion
+  max_propulsion: 0.1779     # s; propulsion ends by then if the other leg supports
+  min_swing: 0.1979          # s before a swing leg may strike the ground
+  lock_margin: 0.05          # rad before the swing target at which heel strike (Lock Hip) begins
+  landing_offset: -0.2       # m; contact lands the foot unless it is further than this behind the CoM (see phases.py)
+  max_swing: 0.6             # s; ... or after this long in the air (no endless wait on a foot behind the body)
+
+motor_patterns:
+  # [T_a1, T_a2, A_a, T_h1, T_h2, A_h]: Leg Propel (ankle) and Active Hip Swing (hip).
+  # T1, T2 are fractions of the constant T3; A is a fraction of max_torque (bounds: Eq. (4)).
+  params: [0.3, 0.7, 0.4727, 0.2242, 0.4641, 0.1673]
+  lp_duration: 0.25          # T3 of Leg Propel, s
+  ahs_duration: 0.35         # T3 of Active Hip Swing, s
+  lp_max_torque: 200.0       # N m (the ankle_y limit)
+  ahs_max_torque: 300.0      # N m (the hip_y limit)
+
+posture:                     # trunk pitch / roll / yaw through the supporting hip(s)
+  pitch_ref: 0.09792
+  kp_pitch: 901.3
+  kd_pitch: 100.0
+  kp_roll: 1500.0
+  kd_roll: 150.0
+  kp_yaw: 667.0
+  kd_yaw: 15.7
+
+foot_placement:              # swing leg: theta = theta0 + c_d d + c_v v (sagittal); XcoM-based (lateral)
+  theta0: 0.134              # cyclic walking ...
+  start_theta0: 0.2          # ... reached from this value (initiation, first steps)
+  ramp_time: 2.0             # s of cyclic walking
+  c_d: -0.0335
+  c_v: 0.2637
+  kp: 254.1                  # Lock Hip gains
+  kd: 54.19
+  retraction: 10.0           # rad/s the Lock Hip target moves back in heel strike (late-swing leg retraction)
+  max_angle: 0.6             # rad, theta at most this: after a forward push the foot still reaches the ground
+                             #   (never reached walking unpushed on flat ground; push recovery, docs/experiments.md)
+  clearance_angle: 0.0       # rad thigh flexion the swing leg reaches at least (0: off)
+  kp_swing: 205.1            # soft guidance towards the target while Active Hip Swing drives
+  kd_swing: 16.4
+  lat_offset: 0.0253         # m; lateral placement: swing foot at XcoM + side * lat_offset
+  lat_c_v: 0.0               # extra lateral velocity gain (m per m/s) beyond the XcoM's 1/w0
+  kp_lat: 277.0              # N m per m of lateral foot error
+  kd_lat: 30.7
+  kp_yaw: 109.4
+  kd_yaw: 15.0
+
+knee:
+  acceptance_angle: 0.1664   # knee yields a little in weight acceptance
+  stance_angle: 0.0142       # knee locking in stabilization
+  kp_stance: 327.3
+  kd_stance: 33.21
+  propel_angle: 0.8177
+  kp_propel: 309.7
+  swing_angle: 1.179         # flexion for foot clearance, then extension before landing
+  kp_swing: 116.6
+  kd_swing: 8.0
+  extend_after: 0.1462       # s after lift-off the knee starts extending ...
+  extend_ramp: 0.1777        # ... over this time, to
+  landing_angle: 0.05        # (knee extension reflex before landing)
+  kp_extend: 194.9
+  kd_extend: 20.0
+  c_ground: 3.0              # rad more swing flexion per rad of incline, up or down (foot clearance on slopes)
+
+ankle:
+  swing_foot_pitch: 0.042    # rad world foot pitch in swing (> 0 toe down: this foot lands flat)
+  kp_swing: 80.0
+  kd_swing: 4.0
+  kp_stance: 135.7           # stance ankle stiffness: the CoP rolls heel to toe
+  kd_stance: 20.0
+  kp_roll: 40.0
+  kd_roll: 2.0
+  # Both feet on the ground (standing, weight shift): ankle strategy on the XcoM.
+  standing_gain: 1100.0      # N m per m of XcoM ahead of its target (sagittal)
+  lateral_gain: 3000.0       # N m per m of XcoM beside its target (frontal)
+  standing_offset: -0.05     # m, XcoM target relative to the sole centres (above the ankles)
+  initiation_lean: 0.08      # m further forward during walking initiation
+  weight_shift: 0.3          # fraction of the way from mid-feet to the stance foot
+  initiation_torque: -60.0   # N m dorsi-flexion shared by the feet on the ground in walking initiation
+
+cfv:
+  kind: "off"                # pi | off | path to a learned CFV checkpoint
+  kp: 83.4
+  ki: 88.5
+  max_torque: 60.0
+  update_period: 0.025       # s; a new CFV action every 25 ms, held in between (paper IV-C)
+
+xcom:
+  step_duration: 0.45        # s, the ΔXcom reference's stance: evaluate.py's measured "contact" per step (0.452 s)
+
+holds:                       # passive joints: abdomen z/y/x, then per arm shoulder_y/x, elbow
+  posture: [0.0, 0.0, 0.0, 0.0, 0.1, -0.3, 0.0, -0.1, -0.3]
+  kp_abdomen: 400.0
+  kd_abdomen: 40.0
+  kp_arm: 40.0
+  kd_arm: 4.0
