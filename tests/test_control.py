@@ -168,11 +168,11 @@ PH = dict(propel_angle=0.25, max_propulsion=0.25, min_swing=0.15, lock_margin=0.
 
 
 def _step(phase, phase_time=(0.05, 0.05), leg_clock=(0.05, 0.05), contact=(True, True),
-          thigh=(0.0, 0.0), target=-0.2, foot_ahead=(0.0, 0.0), load=(0.0, 0.0), **settings):
+          thigh=(0.0, 0.0), target=-0.2, foot_ahead=(0.0, 0.0), **settings):
     """One WalkingPhases step for a single robot, events given per leg."""
     wp = WalkingPhases(**PH, **settings)
     out = wp(T([phase], torch.int64), T([phase_time]), T([leg_clock]), T([contact], torch.bool),
-             T([thigh]), T([[target]]), T([foot_ahead]), T([load]))
+             T([thigh]), T([[target]]), T([foot_ahead]))
     assert out.dtype == torch.int64 and out.shape == (1, 2)
     return out[0].tolist()
 
@@ -244,18 +244,6 @@ def test_heel_strike_to_weight_acceptance_needs_foot_ahead():
     assert _step([HS, ST], contact=(True, True), foot_ahead=(0.1, -0.1), leg_clock=(0.1, 0.3),
                  thigh=(-0.2, 0.1))[0] == HS
 
-
-
-def test_early_landing_of_a_loaded_swing_foot():
-    """With ``early_landing_force`` a swing foot carrying that load lands before ``min_swing``
-    (still not far behind the CoM); a lightly loaded one, or any without the setting, swings on."""
-    kw = dict(contact=(True, True), leg_clock=(0.1, 0.3), thigh=(0.0, 0.1), foot_ahead=(0.05, -0.1))
-    for phase in (LS, HS):
-        assert _step([phase, ST], load=(600.0, 300.0), **kw)[0] == phase
-        assert _step([phase, ST], load=(600.0, 300.0), early_landing_force=500.0, **kw)[0] == WA
-        assert _step([phase, ST], load=(400.0, 300.0), early_landing_force=500.0, **kw)[0] == phase
-        assert _step([phase, ST], load=(600.0, 300.0), early_landing_force=500.0,
-                     **dict(kw, foot_ahead=(-0.05, -0.1)))[0] == phase
 
 def test_full_cycle_of_one_leg_batched_and_mirrored():
     """Leg 0 through WA -> ST -> PR -> LS -> HS -> WA; robot 1 is the mirror image."""

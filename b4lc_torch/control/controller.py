@@ -58,7 +58,7 @@ PRESET_KEYS = {
     "xcom": ("step_duration",),
     "holds": ("posture", "kp_abdomen", "kd_abdomen", "kp_arm", "kd_arm"),
 }
-OPTIONAL_KEYS = {"phases": ("min_double_support", "early_landing_force"), "knee": ("extend_thigh", "c_ground"),
+OPTIONAL_KEYS = {"phases": ("min_double_support",), "knee": ("extend_thigh", "c_ground"),
                  "foot_placement": ("c_ground", "retraction", "max_angle"), "posture": ("c_ground",),
                  "ankle": ("c_ground", "stance_angle", "propel_angle", "kp_propel")}
 
@@ -214,7 +214,7 @@ class B4LC(TensorDictModuleBase):
 
         # -- locomotion modes, SPGs and walking phases --------------------------------------
         next_phase = self.phases(phase, s["phase_time"], s["leg_clock"], contact, thigh, swing_target,
-                                 feet_f - com_f[:, None], load)
+                                 feet_f - com_f[:, None])
         mode, next_phase = self.modes(s["mode"][:, 0], s["mode_time"][:, 0], phase, next_phase)
         mode = mode[:, None]
         changed = next_phase != phase

@@ -55,17 +55,12 @@ class WalkingPhases(nn.Module):
         bump with the body pivoting over it, the main cause of falls on rough ground
         (docs/experiments.md, "Landing rule"). Only a toe scuffing far behind the body does not
         end the swing.
-      * optionally (``early_landing_force`` N, off when None) a swing foot that carries at least
-        that load lands before ``min_swing`` too: a bump met early in swing, or a trailing foot
-        still loaded after a timed lift-off, becomes a stance foot instead of one the hip drags.
     """
 
     def __init__(self, propel_angle: float, max_propulsion: float, min_swing: float,
                  lock_margin: float, landing_offset: float, max_swing: float,
-                 swing_duration: float, min_double_support: float = 0.0,
-                 early_landing_force: float | None = None):
+                 swing_duration: float, min_double_support: float = 0.0):
         super().__init__()
-        self.early_landing_force = early_landing_force
         self.min_double_support = min_double_support
         self.landing_offset, self.max_swing = landing_offset, max_swing
         self.propel_angle, self.max_propulsion = propel_angle, max_propulsion
@@ -73,11 +68,9 @@ class WalkingPhases(nn.Module):
 
     def forward(self, phase: torch.Tensor, phase_time: torch.Tensor, leg_clock: torch.Tensor,
                 contact: torch.Tensor,
-                thigh: torch.Tensor, swing_target: torch.Tensor, foot_ahead: torch.Tensor,
-                load: torch.Tensor | None = None) -> torch.Tensor:
+                thigh: torch.Tensor, swing_target: torch.Tensor, foot_ahead: torch.Tensor) -> torch.Tensor:
         """The next phase of each leg ``[B, 2]`` (int64). ``phase_time`` is the time in the current
-        phase, ``leg_clock`` the time since the leg's last heel strike or lift-off, ``load`` the
-        foot's normal force (N; used by ``early_landing_force`` only)."""
+        phase, ``leg_clock`` the time since the leg's last heel strike or lift-off."""
         other = phase.flip(-1)
         new = phase.clone()
         wa_to_st = (phase == WEIGHT_ACCEPTANCE) & (other == LEG_SWING)
@@ -88,9 +81,8 @@ class WalkingPhases(nn.Module):
         swung = leg_clock > self.min_swing  # time since lift-off, across leg swing and heel strike
         ls_to_hs = (phase == LEG_SWING) & swung & ((thigh < swing_target + self.lock_margin)
                                                    | (phase_time > self.swing_duration))
-        may_land = swung if self.early_landing_force is None else swung | (load >= self.early_landing_force)
-        landed = in_swing(phase) & may_land & contact & ((foot_ahead > self.landing_offset)
-                                                         | (leg_clock > self.max_swing))
+        landed = in_swing(phase) & swung & contact & ((foot_ahead > self.landing_offset)
+                                                      | (leg_clock > self.max_swing))
         new[wa_to_st] = STABILIZATION
         new[st_to_pr] = PROPULSION
         new[pr_to_ls] = LEG_SWING
