@@ -1,13 +1,16 @@
-# B4LC with the PSO-optimized motor patterns of the crouched walk (hand_tuned_crouched.yaml, then
-# named hand_tuned; every other value is its own as it was then: it has since gained
-# foot_placement.max_angle, a cap flat walking never reaches, so Table I is unaffected). The run,
-# with the base named as it is now: .venv/bin/python scripts/train.py trainer=pso seed=0 trainer.k2=3 trainer.k3=500
-# trainer.k5=0.004 trainer.episodes_per_particle=1 trainer.final_validation=10 trainer.base_controller=hand_tuned_crouched
-# trainer.export_preset=b4lc_torch/presets/optimized.yaml (200 x 20, switch at 160; 80 min on 2
-# workers, 52 min of it beside other simulations; 2026-12-17). The final validation picked the
-# global best (mean fitness 2.56 over 10 fresh episodes, best single test 3.28). The swarm switches
-# Leg Propel off (A_a = 0.0025) and weakens Active Hip Swing (A_h = 0.083): see README, Table I.
-# Units: s, rad, N, N m, m/s. Sign conventions are those of suites/biped.xml.
+# B4LC with the PSO-optimized motor patterns of the heel-strike walk hand_tuned.yaml (every other
+# value is its own). The run (200 iterations x 20 particles x 2 episodes, omega 0.9 -> 0.4 at
+# iteration 160, fitness (5)-(9) with the effort and mean-speed terms k5, k6, 20 walking steps per
+# episode, CFV off, flat ground; 76 min on one worker beside 2-4 other simulations, 2026-12-17/18):
+#   .venv/bin/python scripts/train.py trainer=pso seed=0 trainer.k2=15 trainer.k3=500 trainer.k5=0.02
+#     trainer.k6=5000 trainer.steps=20 trainer.time_limit=14 trainer.episodes_per_particle=2
+#     trainer.final_validation=10 trainer.workers=1 trainer.num_threads=1 run_dir=outputs/pso_heel/seed0
+#     trainer.export_preset=outputs/pso_heel/optimized.yaml
+# The final validation picked personal best 2 (mean fitness -63.9 over 10 x 2 fresh episodes; the
+# global best -64.5). The swarm switches Leg Propel off (A_a = 0.0024), shortens Active Hip Swing
+# and weakens it (A_h 0.186 -> 0.150). Table I against hand_tuned: README, Results. It walks more
+# crouched and with quicker steps than hand_tuned (stance knee 0.75 rad, 1.9 body weights, 0.41 s).
+# Units: s, rad, N, N m, m/s.
 control_timestep: 0.002      # s; must equal the env's control_timestep
 v_ref: 1.2                   # m/s, reference walking speed (paper Section VI-A)
 contact_force: 60.0          # N under heel + toe that counts as ground contact
@@ -18,24 +21,25 @@ modes:
   first_swing_leg: right
 
 phases:
-  propel_angle: 0.1772       # rad thigh angle behind the body that starts propulsion
-  max_propulsion: 0.25       # s; propulsion ends by then if the other leg supports
-  min_swing: 0.1613          # s before a swing leg may strike the ground
+  propel_angle: 0.22616027433502564 # rad thigh angle behind the body that starts propulsion
+  max_propulsion: 0.19287567353510848 # s; propulsion ends by then if the other leg supports
+  min_swing: 0.26185709353410963 # s before a swing leg may strike the ground
   lock_margin: 0.05          # rad before the swing target at which heel strike (Lock Hip) begins
   landing_offset: -0.2       # m; contact lands the foot unless it is further than this behind the CoM (see phases.py)
   max_swing: 0.6             # s; ... or after this long in the air (no endless wait on a foot behind the body)
+  min_double_support: 0.046170364495973316 # s the other leg must have supported the body before a propelling leg lifts off
 
 motor_patterns:
   # [T_a1, T_a2, A_a, T_h1, T_h2, A_h]: Leg Propel (ankle) and Active Hip Swing (hip).
   # T1, T2 are fractions of the constant T3; A is a fraction of max_torque (bounds: Eq. (4)).
-  params: [0.12758720700557108, 0.709970665141511, 0.002462436173396542, 0.12657203057283684, 0.4628737939031714, 0.0830335951995338]
+  params: [0.30116251745490913, 0.8238969180162792, 0.0023698677624295313, 0.05962206936651042, 0.4184006852764664, 0.15028353780957007]
   lp_duration: 0.25          # T3 of Leg Propel, s
   ahs_duration: 0.35         # T3 of Active Hip Swing, s
   lp_max_torque: 200.0       # N m (the ankle_y limit)
   ahs_max_torque: 300.0      # N m (the hip_y limit)
 
 posture:                     # trunk pitch / roll / yaw through the supporting hip(s)
-  pitch_ref: 0.0195
+  pitch_ref: 0.06474682036337251
   kp_pitch: 901.3
   kd_pitch: 100.0
   kp_roll: 1500.0
@@ -44,16 +48,18 @@ posture:                     # trunk pitch / roll / yaw through the supporting h
   kd_yaw: 15.7
 
 foot_placement:              # swing leg: theta = theta0 + c_d d + c_v v (sagittal); XcoM-based (lateral)
-  theta0: 0.1113             # cyclic walking ...
+  theta0: 0.20939717338061992 # cyclic walking ...
   start_theta0: 0.2          # ... reached from this value (initiation, first steps)
   ramp_time: 2.0             # s of cyclic walking
   c_d: -0.0335
-  c_v: 0.2809
-  kp: 209.794                # Lock Hip gains
-  kd: 56.7617
-  retraction: 10.0           # rad/s the Lock Hip target moves back in heel strike (late-swing leg retraction)
+  c_v: 0.23028942005358247
+  kp: 254.1                  # Lock Hip gains
+  kd: 54.19
+  retraction: 8.103452584723502 # rad/s the Lock Hip target moves back in heel strike (late-swing leg retraction)
+  max_angle: 0.6             # rad, theta at most this: after a forward push the foot still reaches the ground
+                             #   (never reached walking unpushed on flat ground; push recovery, docs/experiments.md)
   clearance_angle: 0.0       # rad thigh flexion the swing leg reaches at least (0: off)
-  kp_swing: 179.5491         # soft guidance towards the target while Active Hip Swing drives
+  kp_swing: 147.02732856580965 # soft guidance towards the target while Active Hip Swing drives
   kd_swing: 16.4
   lat_offset: 0.0253         # m; lateral placement: swing foot at XcoM + side * lat_offset
   lat_c_v: 0.0               # extra lateral velocity gain (m per m/s) beyond the XcoM's 1/w0
@@ -63,28 +69,31 @@ foot_placement:              # swing leg: theta = theta0 + c_d d + c_v v (sagitt
   kd_yaw: 15.0
 
 knee:
-  acceptance_angle: 0.1468   # knee yields a little in weight acceptance
-  stance_angle: 0.0686       # knee locking in stabilization
-  kp_stance: 356.1449
-  kd_stance: 43.9444
-  propel_angle: 0.4317
-  kp_propel: 63.5883
-  swing_angle: 1.0912        # flexion for foot clearance, then extension before landing
-  kp_swing: 131.7522
+  acceptance_angle: 0.10663631170975427 # knee yields a little in weight acceptance
+  stance_angle: 0.0142       # knee locking in stabilization
+  kp_stance: 275.2388804582544
+  kd_stance: 33.21
+  propel_angle: 0.5346549269072656
+  kp_propel: 49.32891374771286
+  swing_angle: 1.179         # flexion for foot clearance, then extension before landing
+  kp_swing: 116.6
   kd_swing: 8.0
-  extend_after: 0.1858       # s after lift-off the knee starts extending ...
-  extend_ramp: 0.1486        # ... over this time, to
-  landing_angle: 0.05        # (knee extension reflex before landing)
-  kp_extend: 235.0849
+  extend_after: 0.23064495267031979 # s after lift-off the knee starts extending ...
+  extend_ramp: 0.1777        # ... over this time, to
+  landing_angle: 0.10762951114150823 # (knee extension reflex before landing)
+  kp_extend: 194.9
   kd_extend: 20.0
   c_ground: 3.0              # rad more swing flexion per rad of incline, up or down (foot clearance on slopes)
 
 ankle:
-  swing_foot_pitch: 0.042    # rad world foot pitch in swing (> 0 toe down: this foot lands flat)
+  swing_foot_pitch: -0.2087689494588869 # rad world foot pitch in swing (> 0 toe down, < 0 toe up: this foot lands heel first)
   kp_swing: 80.0
   kd_swing: 4.0
-  kp_stance: 142.5009        # stance ankle stiffness: the CoP rolls heel to toe
+  kp_stance: 135.7           # stance ankle stiffness: the CoP rolls heel to toe
   kd_stance: 20.0
+  stance_angle: -0.0749989283339276 # rad stabilization reference (< 0 dorsi-flexed: the shank leans forward over the foot)
+  propel_angle: 0.12464490957974671 # rad propulsion reference (> 0 plantar-flexed: the spring pushes with Leg Propel) ...
+  kp_propel: 159.50898800848518 # ... and its stiffness
   kp_roll: 40.0
   kd_roll: 2.0
   # Both feet on the ground (standing, weight shift): ankle strategy on the XcoM.
@@ -103,7 +112,7 @@ cfv:
   update_period: 0.025       # s; a new CFV action every 25 ms, held in between (paper IV-C)
 
 xcom:
-  step_duration: 0.48        # s, the ΔXcom reference's stance: evaluate.py's measured "contact" per step (0.484 s)
+  step_duration: 0.45        # s, the ΔXcom reference's stance: evaluate.py's measured "contact" per step (0.452 s)
 
 holds:                       # passive joints: abdomen z/y/x, then per arm shoulder_y/x, elbow
   posture: [0.0, 0.0, 0.0, 0.0, 0.1, -0.3, 0.0, -0.1, -0.3]

@@ -1,5 +1,5 @@
 # EM-RL of the learned CFV reflexes a = theta^T Phi(s) on rough ground (paper Sec. IV, V-B).
-# The shipped reflex (checkpoints/cfv_rough.pt, on the walk `hand_tuned`, 10 cm ground, ankle torque
+# The shipped reflex (checkpoints/cfv_rough.pt, on the walk `hand_tuned`, 7 cm ground, ankle torque
 # and swing foot placement) is these defaults: .venv/bin/python scripts/train.py trainer=emrl seed=0
 # (README, Rough ground, for what it changes). The paper's ankle-only CFV: trainer.placement_scale=null.
 # The paper's protocol, for comparison: trainer.K=1 trainer.terrains=1 trainer.common_terrain=false
@@ -29,7 +29,7 @@ placement_scale: 0.004     # beyond the paper: rad per unit of a second output t
                            #   the step by 0.06 rad; null: the paper's ankle-only CFV
 max_placement: 0.2         # rad clamp of that offset (with max_torque set)
 init_std: 2.0              # theta_0 ~ N(0, init_std^2) ("initialized randomly", Sec. V-B)
-max_height: 0.10           # m, training ground: hand_tuned with CFV off walks 98 % of 4 cm and 60 % of 10 cm ground
+max_height: 0.07           # m, training ground: hand_tuned with CFV off walks 90 % of 4 cm and 66 % of 7 cm ground
 density: 1.2               # structures per m² of the training ground (the rough task's default)
 steps: 30                  # walking steps that end an episode (or a fall)
 time_limit: 25.0           # s, safety net
