@@ -409,6 +409,18 @@ def test_pso_episodes_per_particle_average():
     assert torch.equal(two["fell"], one["fell"].to(torch.float64).view(2, 2).mean(1))
 
 
+def test_pso_gait_term_subtracts_k7_times_the_walk_violation():
+    """trainer.k7 (beyond the paper): the fitness loses k7 * f7, f7 the episode's walk_violation
+    (a gait report outside WALK_BOUNDS costs, one inside costs nothing); off, f7 is NaN."""
+    kwargs = dict(steps=4, time_limit=4.0, weights=(1.0, 1.0, 5.0, 0.02), v_ref=1.2)
+    pos = torch.tensor([[0.3, 0.7, 0.459, 0.224, 0.464, 0.186], [0.3, 0.7, 0.0, 0.224, 0.464, 0.05]])
+    off = pso_mod.MotorPatternProblem(load_config("hand_tuned"), **kwargs).evaluate(pos, 7)
+    on = pso_mod.MotorPatternProblem(load_config("hand_tuned"), gait_weight=2.0, **kwargs).evaluate(pos, 7)
+    assert torch.isnan(off["f7"]).all() and torch.isfinite(on["f7"]).all() and (on["f7"] >= 0).all()
+    assert on["f7"][1] > on["f7"][0]  # weak Active Hip Swing, no Leg Propel: further from a walk
+    torch.testing.assert_close(on["fitness"], off["fitness"] - 2.0 * on["f7"].to(off["fitness"].dtype))
+
+
 def test_pso_reevaluation_episodes_follow_the_particles():
     """reevaluate_best=R: R more robots run the global best after the particles' robots."""
     kwargs = dict(steps=30, time_limit=1.2, weights=(1.0, 1.0, 5.0, 0.02), v_ref=1.2)

@@ -43,7 +43,7 @@ from b4lc_torch.checkpoints import save_checkpoint
 from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control.motor_patterns import PARAM_NAMES
 from b4lc_torch.control.presets import load_config, write_preset
-from b4lc_torch.evaluation import rollout_batch
+from b4lc_torch.evaluation import rollout_batch, summarise, walk_violation
 from b4lc_torch.optim.pso import PAPER_BOUNDS, ParticleSwarm, SwitchInertia
 from b4lc_torch.trainers.base import (
     CHECKPOINT_NAME,
@@ -66,7 +66,7 @@ __all__ = ["PSO_KEYS", "PSOSettings", "MotorPatternProblem", "PSOTrainer", "epis
            "resolve_preset", "run_pso"]
 
 PSO_KEYS = ("name", "n_particles", "iterations", "switch_iteration", "w_global", "w_local", "c1",
-            "c2", "vmax_fraction", "bound_handling", "k1", "k2", "k3", "k4", "k5", "k6", "v_ref", "bounds",
+            "c2", "vmax_fraction", "bound_handling", "k1", "k2", "k3", "k4", "k5", "k6", "k7", "v_ref", "bounds",
             "steps", "time_limit", "base_controller", "export_preset", "num_threads",
             "episodes_per_particle", "reevaluate_best", "workers", "backend", "final_validation")
 #: Settings a resumed run may change (the rest must match the checkpoint).
@@ -74,7 +74,7 @@ PSO_MUTABLE = ("iterations", "export_preset", "num_threads", "workers", "backend
 VALIDATION_STREAM = 1  # episode_seed stream of the final validation (iterations use stream 0)
 PSO_COLUMNS = (["iteration", "best_so_far", "mean", "min", "max", "std", "iteration_best",
                 "n_finite", "inertia", "mean_walking_steps", "max_walking_steps", "fell",
-                "mean_f1", "mean_f2", "mean_f3", "mean_f4", "mean_f5", "mean_f6", "best_evaluations", "control_steps", "seconds"]
+                "mean_f1", "mean_f2", "mean_f3", "mean_f4", "mean_f5", "mean_f6", "mean_f7", "best_evaluations", "control_steps", "seconds"]
                + [f"best_{n}" for n in PARAM_NAMES])
 
 
@@ -109,6 +109,7 @@ class PSOSettings:
     workers: int = 1
     k5: float = 0.0
     k6: float = 0.0
+    k7: float = 0.0
     final_validation: int = 0
     backend: str = "local"
 
@@ -116,7 +117,7 @@ class PSOSettings:
     def from_config(cls, t: Mapping[str, Any]) -> PSOSettings:
         check_keys(t, PSO_KEYS)
         optional = ("export_preset", "num_threads", "episodes_per_particle", "reevaluate_best",
-                    "workers", "k5", "k6", "final_validation", "backend")
+                    "workers", "k5", "k6", "k7", "final_validation", "backend")
         missing = [k for k in PSO_KEYS if k not in t and k not in optional]
         if missing:
             raise ConfigError(f"trainer.{missing[0]}: missing setting")
@@ -150,6 +151,7 @@ class PSOSettings:
             backend=check_choice(t, "backend", BACKENDS) if t.get("backend") is not None else "local",
             k5=check_float(t, "k5", ge=0.0) if t.get("k5") is not None else 0.0,
             k6=check_float(t, "k6", ge=0.0) if t.get("k6") is not None else 0.0,
+            k7=check_float(t, "k7", ge=0.0) if t.get("k7") is not None else 0.0,
             final_validation=(check_int(t, "final_validation", ge=0)
                               if t.get("final_validation") is not None else 0))
 
@@ -199,6 +201,9 @@ class MotorPatternProblem:
             steps up to it).
         weights: ``(k1, k2, k3, k4)`` of Eq. (5), optionally ``k5`` (effort term) and ``k6``
             (mean-speed term; :func:`~b4lc_torch.fitness.fitness_terms`).
+        gait_weight: ``k7`` of the gait term, not in the paper (0: off): ``- k7 f7`` with ``f7``
+            the episode's :func:`~b4lc_torch.evaluation.walk_violation`, so that the swarm keeps
+            the base preset's walk (fitness (5)-(9) alone lets it trade the gait for torque).
         v_ref: reference speed of Eq. (8).
         num_threads: env stepping threads (default: all cores).
         compile: ``torch.compile`` the controller (see :class:`~b4lc_torch.control.B4LC`).
@@ -215,10 +220,11 @@ class MotorPatternProblem:
     def __init__(self, controller_config: dict, *, steps: int, time_limit: float,
                  weights: tuple[float, ...], v_ref: float, num_threads: int | None = None,
                  task: str = "walk", compile: bool = False, episodes: int = 1, workers: int = 1,
-                 backend: str = "local", ray_address: str | None = None):
+                 backend: str = "local", ray_address: str | None = None, gait_weight: float = 0.0):
         from b4lc_torch.fitness import FITNESS_KEYS, fitness  # fails here, before any simulation
 
-        self._fitness, self._keys = fitness, FITNESS_KEYS
+        self._fitness, self.gait_weight = fitness, float(gait_weight)
+        self._keys = None if self.gait_weight else FITNESS_KEYS  # the gait report reads every entry
         self.config = controller_config
         self.steps, self.time_limit, self.weights, self.v_ref = steps, time_limit, weights, v_ref
         self.num_threads, self.task, self.episodes = num_threads, task, int(episodes)
@@ -226,7 +232,7 @@ class MotorPatternProblem:
         self.workers = make_workers(functools.partial(
             MotorPatternProblem, controller_config, steps=steps, time_limit=time_limit,
             weights=weights, v_ref=v_ref, num_threads=num_threads or default_threads(workers, backend),
-            task=task, compile=compile), workers, backend, ray_address, setting="trainer.workers")
+            task=task, compile=compile, gait_weight=gait_weight), workers, backend, ray_address, setting="trainer.workers")
         if self.workers is None:
             self.policy = B4LC(controller_config, cfv=None, compile=compile)
 
@@ -267,6 +273,12 @@ class MotorPatternProblem:
                                 step_limit=self.steps, num_threads=self.num_threads,
                                 inputs={("b4lc", "motor_params"): params}, keys=self._keys)
         out = self._fitness(rollout, *self.weights, v_ref=self.v_ref)
+        f7 = torch.full((n,), math.nan, dtype=out["fitness"].dtype)
+        if self.gait_weight:
+            episodes = summarise(rollout, seed=seed, steps=self.steps, v_ref=self.v_ref)["episodes"]
+            f7 = torch.tensor([walk_violation(e) for e in episodes], dtype=f7.dtype)
+            out.set("fitness", out["fitness"] - self.gait_weight * f7)
+        out.set("f7", f7)
         out.set("control_steps", torch.full((n,), rollout.shape[1], dtype=torch.int64))
         return out
 
@@ -321,6 +333,7 @@ class PSOTrainer:
             bound_handling=s.bound_handling, vmax_fraction=s.vmax_fraction, seed=self.seed)
         self.problem = MotorPatternProblem(self.base_config, steps=s.steps, time_limit=s.time_limit,
                                            weights=(s.k1, s.k2, s.k3, s.k4, s.k5, s.k6), v_ref=s.v_ref,
+                                           gait_weight=s.k7,
                                            num_threads=s.num_threads, compile=self.run["compile"],
                                            episodes=s.episodes_per_particle, workers=s.workers,
                                            backend=s.backend, ray_address=self.run["ray"]["address"])
@@ -359,7 +372,7 @@ class PSOTrainer:
                "mean_walking_steps": _nanmean(result["walking_steps"]),
                "max_walking_steps": float(result["walking_steps"].max()),
                "fell": int(result["fell"].sum()),
-               **{f"mean_{k}": _nanmean(result[k]) for k in ("f1", "f2", "f3", "f4", "f5", "f6")},
+               **{f"mean_{k}": _nanmean(result[k]) for k in ("f1", "f2", "f3", "f4", "f5", "f6", "f7")},
                "best_evaluations": self.searcher.best_evaluations,
                "control_steps": int(result["control_steps"][0]),
                "seconds": time.perf_counter() - t0,

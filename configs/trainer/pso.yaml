@@ -21,6 +21,8 @@ k5: 0.0                    # effort term, not in the paper (0 = Eq. (5)): - k5 *
                            #   Table I's torque columns); f4 hardly depends on the motor patterns
 k6: 0.0                    # mean-speed term, not in the paper (0 = Eq. (5)): - k6 * (V_ref - mean V)^2 in cyclic
                            #   walking, Table I's velocity deviation; f3 is mostly the speed's swing in each step
+k7: 0.0                    # gait term, not in the paper (0 = Eq. (5)): - k7 * evaluation.walk_violation of the
+                           #   episode (how far its gait report is outside WALK_BOUNDS), so the walk stays a walk
 v_ref: 1.2                 # m/s (Sec. VI-A)
 bounds:                    # search space, Eq. (4): [lower, upper]
   T_a1: [0.0, 0.6]
