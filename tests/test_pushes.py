@@ -32,7 +32,7 @@ def evaluate(tmp_path, *overrides):
 
 def test_push_starts_its_time_after_each_robots_cyclic_walking():
     controller = load_controller("hand_tuned")
-    run = dict(task="walk", episodes=2, seed=0, steps=None, time_limit=1.45)
+    run = dict(task="walk", episodes=2, seed=0, steps=None, time_limit=1.6)
     reference = E.run_episodes(controller, **run)
     push = CyclicPush([0.0, 300.0, 0.0], time=torch.tensor([0.1, 0.2]), duration=0.05)
     pushed = E.run_episodes(controller, on_step=push, **run)
