@@ -39,8 +39,8 @@ def test_pso_problem_split_over_workers_is_bit_identical():
         two.close()
     assert torch.equal(a_best, b_best)
     assert set(a.keys()) == set(b.keys())
-    for key in a.keys():
-        assert torch.equal(a[key], b[key]), key
+    for key in a.keys():  # bit for bit; f7 (the gait term, off here) is NaN in both
+        torch.testing.assert_close(a[key], b[key], rtol=0, atol=0, equal_nan=True, msg=key)
     assert a["control_steps"][0] == 600  # 1.2 s (the time limit) of 2 ms control steps
 
 
