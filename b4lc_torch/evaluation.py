@@ -27,7 +27,7 @@ from b4lc_torch.envs import make_env
 
 __all__ = ["EPISODE_KEYS", "SUMMARY_KEYS", "FALL_KEYS", "GAIT_KEYS", "HUMAN_WALK", "WALK_BOUNDS", "TABLE1_KEYS",
            "body_weight", "actuator_limits", "rollout_batch", "EpisodeProblem", "evaluate_episodes",
-           "run_episodes", "summarise", "episode_metrics", "summarise_metrics", "format_table", "format_gait_report", "walk_violation", "is_walk",
+           "run_episodes", "summarise", "episode_metrics", "summarise_metrics", "format_table", "format_gait_report", "walk_violation", "episode_walk_violations", "is_walk",
            "table1_comparison", "format_table1", "paired_comparison", "format_paired", "write_table1_csv",
            "torch_threads"]
 
@@ -348,6 +348,13 @@ def walk_violation(values: dict) -> float:
         cost += (max(0.0, lo - v) if lo is not None else 0.0) / scale
         cost += (max(0.0, v - hi) if hi is not None else 0.0) / scale
     return cost
+
+
+def episode_walk_violations(td: TensorDictBase, steps: int = 30, v_ref: float = F.V_REF) -> torch.Tensor:
+    """:func:`walk_violation` of each episode of a rollout ``[B]`` (float64), for a gait term in a
+    fitness (``tune_reflexes.py --gait-weight``, the PSO's ``trainer.k7``)."""
+    episodes = summarise(td, steps=steps, v_ref=v_ref)["episodes"]
+    return torch.tensor([walk_violation(e) for e in episodes], dtype=torch.float64)
 
 
 def is_walk(values: dict) -> bool:

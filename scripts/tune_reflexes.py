@@ -98,8 +98,7 @@ def evaluate(base: dict, gains: torch.Tensor, seeds: int, seconds: float, seed: 
     speed_error = (mean_speed(td, first_step=5, last_step=30) - policy.v_ref).abs().nan_to_num(policy.v_ref)
     gait = torch.zeros_like(distance)
     if gait_weight:  # the gait report only when it is weighed (it loops over every stance)
-        episodes = E.summarise(td, seed=seed, v_ref=policy.v_ref)["episodes"]
-        gait = torch.tensor([E.walk_violation(e) for e in episodes], dtype=distance.dtype)
+        gait = E.episode_walk_violations(td, v_ref=policy.v_ref).to(distance.dtype)
     fitness = (distance + 10.0 * success - flight_weight * flight - speed_weight * speed_error
                - gait_weight * gait)
     return fitness.view(len(gains), seeds).mean(1).double()

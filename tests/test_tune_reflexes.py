@@ -17,8 +17,8 @@ def run(tmp_path, *args):
 
 def test_tiny_gait_search_writes_a_preset_within_its_ranges(tmp_path):
     out = tmp_path / "walk.yaml"
-    proc = run(tmp_path, "--preset", "hand_tuned_run", "--particles", "2", "--seeds", "1", "--seconds", "1.0", "--iterations", "1",
-               "--gait-weight", "1", "--range", "knee.swing_angle=0.9:1.0", "motor_patterns.params.5=0.1:0.2",
+    proc = run(tmp_path, "--preset", "hand_tuned_run", "--particles", "2", "--seeds", "1", "--seconds", "1.0",
+               "--iterations", "1", "--gait-weight", "1", "--range", "knee.swing_angle=0.9:1.0", "motor_patterns.params.5=0.1:0.2",
                "phases.min_double_support=0.0:0.1", "--output", str(out))
     assert proc.returncode == 0, proc.stderr
     preset = yaml.safe_load(out.read_text())

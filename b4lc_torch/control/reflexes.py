@@ -169,9 +169,9 @@ def ankle_reflex(swing: torch.Tensor, stabilization: torch.Tensor, propulsion: t
                  foot_pitch: torch.Tensor, foot_rate: torch.Tensor, ankle: torch.Tensor,
                  ankle_rate: torch.Tensor, ground: torch.Tensor | float, an: dict) -> torch.Tensor:
     """Sagittal ankle torque ``[B, 2]``: the swing foot held at ``swing_foot_pitch`` to the ground
-    (world pitch about +y: > 0 toe down, < 0 toe up for a heel strike), the stance ankle compliant about a reference angle on that ground
-    (``ground``, its world pitch: 0 on flat ground, < 0 uphill; the centre of pressure rolls from
-    heel to toe as the shank rotates over the foot).
+    (world pitch about +y: > 0 toe down, < 0 toe up for a heel strike), the stance ankle compliant
+    about a reference angle on that ground (``ground``, its world pitch: 0 on flat ground, < 0
+    uphill; the centre of pressure rolls from heel to toe as the shank rotates over the foot).
 
     The reference is the angle that keeps the shank upright (0) in weight acceptance and, unless
     set otherwise, through the rest of stance. Optional per phase, as in human gait: in

@@ -43,7 +43,7 @@ from b4lc_torch.checkpoints import save_checkpoint
 from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control.motor_patterns import PARAM_NAMES
 from b4lc_torch.control.presets import load_config, write_preset
-from b4lc_torch.evaluation import rollout_batch, summarise, walk_violation
+from b4lc_torch.evaluation import episode_walk_violations, rollout_batch
 from b4lc_torch.optim.pso import PAPER_BOUNDS, ParticleSwarm, SwitchInertia
 from b4lc_torch.trainers.base import (
     CHECKPOINT_NAME,
@@ -232,7 +232,8 @@ class MotorPatternProblem:
         self.workers = make_workers(functools.partial(
             MotorPatternProblem, controller_config, steps=steps, time_limit=time_limit,
             weights=weights, v_ref=v_ref, num_threads=num_threads or default_threads(workers, backend),
-            task=task, compile=compile, gait_weight=gait_weight), workers, backend, ray_address, setting="trainer.workers")
+            task=task, compile=compile, gait_weight=gait_weight),
+            workers, backend, ray_address, setting="trainer.workers")
         if self.workers is None:
             self.policy = B4LC(controller_config, cfv=None, compile=compile)
 
@@ -275,8 +276,7 @@ class MotorPatternProblem:
         out = self._fitness(rollout, *self.weights, v_ref=self.v_ref)
         f7 = torch.full((n,), math.nan, dtype=out["fitness"].dtype)
         if self.gait_weight:
-            episodes = summarise(rollout, seed=seed, steps=self.steps, v_ref=self.v_ref)["episodes"]
-            f7 = torch.tensor([walk_violation(e) for e in episodes], dtype=f7.dtype)
+            f7 = episode_walk_violations(rollout, steps=self.steps, v_ref=self.v_ref).to(f7.dtype)
             out.set("fitness", out["fitness"] - self.gait_weight * f7)
         out.set("f7", f7)
         out.set("control_steps", torch.full((n,), rollout.shape[1], dtype=torch.int64))
