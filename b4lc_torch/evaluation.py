@@ -26,7 +26,7 @@ from b4lc_torch.control.presets import load_controller
 from b4lc_torch.envs import make_env
 
 __all__ = ["EPISODE_KEYS", "SUMMARY_KEYS", "FALL_KEYS", "GAIT_KEYS", "HUMAN_WALK", "WALK_BOUNDS", "TABLE1_KEYS",
-           "body_weight", "actuator_limits", "rollout_batch", "EpisodeProblem", "evaluate_episodes",
+           "body_weight", "actuator_limits", "closed_loop_step", "rollout_batch", "EpisodeProblem", "evaluate_episodes",
            "run_episodes", "summarise", "episode_metrics", "summarise_metrics", "format_table", "format_gait_report", "walk_violation", "episode_walk_violations", "is_walk",
            "table1_comparison", "format_table1", "paired_comparison", "format_paired", "write_table1_csv",
            "torch_threads"]
@@ -107,6 +107,20 @@ def torch_threads(n: int = 1):
         torch.set_num_threads(previous)
 
 
+def closed_loop_step(env: EnvBase, policy: B4LC, root: TensorDictBase, inputs: dict | None = None
+                     ) -> tuple[TensorDictBase, TensorDictBase]:
+    """One control step of ``policy`` on ``env`` without a primer transform: the step's row
+    (``policy`` then ``env.step`` of ``root``) and the next root: the env's observations and the
+    policy's next state, with the ``inputs`` entries carried over (a structure-only clone of
+    ``"next"``, so the row stays as it was)."""
+    td = env.step(policy(root))
+    nxt = td.get("next").clone(recurse=False)
+    del nxt["reward"]
+    for key, value in (inputs or {}).items():
+        nxt.set(key, value)
+    return td, nxt
+
+
 def rollout_batch(policy: B4LC, task: str = "walk", num_envs: int = 1, seed: int = 0, *,
                   time_limit: float = 40.0, max_steps: int | None = None,
                   inputs: dict | None = None, keys: Sequence[NestedKey] | None = None,
@@ -137,18 +151,13 @@ def rollout_batch(policy: B4LC, task: str = "walk", num_envs: int = 1, seed: int
             for key, value in (inputs or {}).items():
                 td.set(key, value)
             for _ in range(max_steps):
-                td = env.step(policy(td))
+                td, root = closed_loop_step(env, policy, td, inputs)
                 if on_step is not None:
                     on_step(env, td)
                 rows.append(td if keys is None else td.select(*keys))
                 if bool(td.get(("next", "done")).all()):
                     break
-                # The next root: the env's observations and the policy's next state; the inputs
-                # are carried over. (A structure-only clone: the stored row stays as it was.)
-                td = td.get("next").clone(recurse=False)
-                del td["reward"]
-                for key, value in (inputs or {}).items():
-                    td.set(key, value)
+                td = root
     finally:
         env.close()
     return torch.stack(rows, dim=1)

@@ -46,7 +46,7 @@ from b4lc_torch.objectives.emrl import CONTROL_DT as SAMPLE_PERIOD
 from b4lc_torch.objectives.emrl import episode_return, reward_from_xcom
 
 __all__ = [
-    "ANKLE_COLUMNS", "HIP_COLUMNS", "SAMPLE_PERIOD", "V_REF", "FITNESS_KEYS",
+    "ANKLE_COLUMNS", "HIP_COLUMNS", "SAMPLE_PERIOD", "V_REF", "FITNESS_KEYS", "GAIT_REPORT_KEYS",
     "episode_mask", "walking_steps", "fell", "control_dt", "sample_stride", "sample_mask",
     "forward_speed", "delta_xcom", "cyclic_walking", "lock_hip_torque", "sagittal_torque",
     "flight_fraction", "contact_time",
@@ -69,6 +69,11 @@ ANKLE_COLUMNS = (4, 10)
 FITNESS_KEYS = ("time", ("next", "time"), ("next", "done"), ("next", "terminated"),
                 ("next", "step_count"), ("next", "b4lc", "mode"), "com_vel", ("b4lc", "delta_xcom"),
                 ("b4lc", "lock_hip_torque"), "action")
+#: The entries that the gait report (:func:`gait_report`) reads besides :data:`FITNESS_KEYS`:
+#: a rollout of ``FITNESS_KEYS + GAIT_REPORT_KEYS`` gives every per-episode figure of
+#: ``evaluation.summarise`` (the PSO's gait term ``k7``).
+GAIT_REPORT_KEYS = ("step_count", ("b4lc", "phase"), ("next", "b4lc", "phase"), ("next", "pelvis_pos"),
+                    ("next", "joint_pos"), ("next", "foot_pos"), ("next", "foot_force"))
 _FALLBACK_DT = 0.002  # suites.biped.DEFAULT_CONTROL_TIMESTEP, if a tensordict carries no "time"
 
 Limits = tuple[torch.Tensor, torch.Tensor]

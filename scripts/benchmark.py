@@ -5,23 +5,27 @@ Every configuration simulates the same model for the same number of *physics* st
 (``--steps``; physics steps = env steps x N x n_substeps, n_substeps = control / physics timestep),
 from the same initial states (robot i is ``suites.load("biped", task, task_kwargs={"random": seed + i})``
 after its reset), with zero torques. Zero-torque robots fall within ~0.7 s; nothing is reset, the
-fallen robots keep being simulated (a reset would time resets, not steps).
+fallen robots keep being simulated (a reset would time resets, not steps). Row (d) and its
+replayed ceiling simulate the robots B4LC walks.
 
     (a) mujoco.rollout.Rollout(nthread=...)  batch of 32, 1 thread and all cores: the ceiling;
                                              and on all cores called once per control step, as a
-                                             closed loop must: the ceiling of any env at that step
+                                             closed loop must: the ceiling of any env at that step;
+                                             and so, replaying the states and controls of row (d):
+                                             the ceiling of that closed loop
     (b) make_env(task, num_envs=N)           env.step_and_maybe_reset, as TorchRL's collectors
                                              step an env; with --control-timestep also at that
                                              coarser control step
     (c) DMControlWrapper(suites.load(...))   one robot, stepped serially
     (d) env + controller in the loop         bench_policy: the hand-tuned B4LC, torch.compile'd and
-                                             eager (--no-policy skips it), then step_and_maybe_reset
+                                             eager (--no-policy skips it), then env.step, the loop
+                                             of evaluation.rollout_batch (closed_loop_step)
     (e) the B4LC control step alone          the compiled controller on N robots' observations
 
 Usage:  python scripts/benchmark.py --steps 64000 --sizes 1 8 32 --task walk --output bench.json
         [--control-timestep 0.01 0.025] [--rounds 5]
 
-``--rounds R`` also times (d) compiled and its per-call ceiling in turn, R times per N, and reports
+``--rounds R`` also times (d) compiled and its replayed ceiling in turn, R times per N, and reports
 the median of the R ratios: on a machine whose speed drifts between rows this pairs each
 closed-loop timing with a ceiling timed right beside it.
 """
@@ -46,7 +50,8 @@ from tqdm import tqdm
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 import suites  # noqa: E402
 from b4lc_torch.envs import make_env  # noqa: E402
-from b4lc_torch.evaluation import torch_threads  # noqa: E402
+from b4lc_torch.envs.batched import CONTROL_SPEC  # noqa: E402
+from b4lc_torch.evaluation import closed_loop_step, torch_threads  # noqa: E402
 
 ROLLOUT_BATCH = 32
 # Falls, stalls and the time limit switched off: dm_control auto-resets (c) and the batched env
@@ -102,30 +107,45 @@ def row(name, n, threads, env_steps, physics_steps, timing, **extra) -> dict:
 
 class Workload(NamedTuple):
     """A timed job: ``run()`` the timed part, ``setup()`` untimed before each run, ``finish()``
-    releases what it holds and returns the row's counts (``env_steps``, ``physics_steps``, ``fallen``...)."""
+    releases what it holds and returns the row's counts (``env_steps``, ``physics_steps``, ``fallen``...);
+    ``record()`` (closed loops only) runs it once untimed and returns its initial states, the
+    control rows of every physics step and its final states, for :func:`rollout_workload`'s ``replay``."""
     run: Callable[[], None]
     setup: Callable[[], None] | None
     finish: Callable[[], dict]
+    record: Callable[[], tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
 
 
 def rollout_workload(task: str, steps: int, nthread: int, seed: int, per_call: int | None = None,
-                     batch: int = ROLLOUT_BATCH) -> Workload:
+                     batch: int = ROLLOUT_BATCH, replay: tuple[np.ndarray, ...] | None = None
+                     ) -> Workload:
     """One long rollout of every robot (``batch`` of them), or (``per_call``) one call per control
     step of ``per_call`` physics steps, each starting from the last call's states: what any
-    closed-loop env must at least do, with the env's call arguments and no Python around the calls."""
+    closed-loop env must at least do, with the env's call arguments and no Python around the calls.
+
+    Zero torques, unless ``replay = (initial [batch, nstate], controls [calls, batch, per_call,
+    ncontrol], final [batch, nstate])`` of a closed loop (``Workload.record``): then the calls
+    start from its initial states with its controls and must end in its final states (else
+    ``RuntimeError``), i.e. they simulate exactly the states it simulated."""
     envs = [suites.load("biped", task, task_kwargs={"random": seed + i}) for i in range(batch)]
     for env in envs:
         env.reset()  # standing pose (and, for rough, this robot's terrain in its model)
     models = [env.physics.model.ptr for env in envs]
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     nstate = mujoco.mj_stateSize(models[0], spec)
-    initial = np.empty((batch, nstate))
-    for i, env in enumerate(envs):
-        mujoco.mj_getState(models[i], env.physics.data.ptr, initial[i], spec)
-    total = steps // batch
-    nstep = per_call or total
-    calls = total // nstep
-    control = np.zeros((batch, nstep, models[0].nu))  # skip_checks: no broadcasting
+    if replay is None:
+        initial = np.empty((batch, nstate))
+        for i, env in enumerate(envs):
+            mujoco.mj_getState(models[i], env.physics.data.ptr, initial[i], spec)
+        total = steps // batch
+        nstep = per_call or total
+        calls = total // nstep
+        controls = np.zeros((1, batch, nstep, models[0].nu))  # skip_checks: no broadcasting
+        control_spec = mujoco.mjtState.mjSTATE_CTRL
+    else:
+        initial, controls, final = replay
+        calls, _, nstep, _ = controls.shape
+        control_spec = CONTROL_SPEC
     # Preallocated outputs, so that the timing holds no page faults of fresh arrays.
     state = np.empty((batch, nstep, nstate))
     sensordata = np.empty((batch, nstep, models[0].nsensordata))
@@ -135,10 +155,10 @@ def rollout_workload(task: str, steps: int, nthread: int, seed: int, per_call: i
 
     def run():
         start[:] = initial
-        for _ in range(calls):
-            pool.rollout(models, datas, start, control, skip_checks=True, nstep=nstep,
-                         initial_warmstart=None, state=state, sensordata=sensordata,
-                         chunk_size=-(-batch // nthread))
+        for c in range(calls):
+            pool.rollout(models, datas, start, controls[c % len(controls)], control_spec=control_spec,
+                         skip_checks=True, nstep=nstep, initial_warmstart=None, state=state,
+                         sensordata=sensordata, chunk_size=-(-batch // nthread))
             start[:] = state[:, -1]
 
     def finish():
@@ -147,6 +167,8 @@ def rollout_workload(task: str, steps: int, nthread: int, seed: int, per_call: i
                 "fallen": int((state[:, -1, 1 + 2] < 0.6).sum())}  # state = [time, qpos, ...]: pelvis z
 
     run()  # warm up the pool
+    if replay is not None and not np.array_equal(state[:, -1], final):
+        raise RuntimeError("the replayed rollout calls did not end in the closed loop's final states")
     return Workload(run, None, finish)
 
 
@@ -158,10 +180,13 @@ def timed_row(name: str, n: int, work: Workload, repeats: int) -> dict:
 
 
 def bench_rollout(task: str, steps: int, nthread: int, seed: int, repeats: int,
-                  per_call: int | None = None, batch: int = ROLLOUT_BATCH) -> dict:
+                  per_call: int | None = None, batch: int = ROLLOUT_BATCH, replay=None) -> dict:
     """Row (a): :func:`rollout_workload` timed."""
-    name = "(a) mujoco.rollout" if per_call is None else f"(a) mujoco.rollout, {per_call} steps a call"
-    return timed_row(name, batch, rollout_workload(task, steps, nthread, seed, per_call, batch), repeats)
+    name = ("(a) mujoco.rollout" if per_call is None and replay is None else
+            f"(a) mujoco.rollout, {per_call} steps a call" if replay is None else
+            "(a) mujoco.rollout, the closed loop's states and controls, a call per control step")
+    work = rollout_workload(task, steps, nthread, seed, per_call, batch, replay)
+    return timed_row(name, batch, work, repeats)
 
 
 # -- (b) the project's batched env --------------------------------------------------------------
@@ -232,8 +257,9 @@ def b4lc_factory(compile: bool):
 
 
 def policy_workload(policy_factory, task: str, n: int, steps: int, seed: int) -> Workload:
-    """(d) ``policy_factory(env) -> (env, policy, reset)``; steps ``policy`` then
-    ``env.step_and_maybe_reset``, no episode ends.
+    """(d) ``policy_factory(env) -> (env, policy, reset)``; the closed loop of
+    ``evaluation.rollout_batch`` (:func:`~b4lc_torch.evaluation.closed_loop_step`: the policy,
+    ``env.step``, the next root), no episode ends.
 
     Throughput still counts physics steps, so that (d) / (b) at the same N is the controller's cost.
     """
@@ -242,21 +268,28 @@ def policy_workload(policy_factory, task: str, n: int, steps: int, seed: int) ->
     env_steps = steps // (n * base.n_substeps)
     box = {}
 
-    def run():
-        td = box["td"]
+    def loop(td, count, on_step=None):
         with torch.no_grad(), torch_threads(1):
-            for _ in range(env_steps):
-                _, td = env.step_and_maybe_reset(policy(td))
-        box["td"] = td
+            for _ in range(count):
+                _, td = closed_loop_step(env, policy, td)
+                if on_step is not None:
+                    on_step()
+        return td
+
+    def run():
+        box["td"] = loop(box["td"], env_steps)
 
     def setup():
         # Two steps compile a torch.compile'd policy for the reset's and the steps' tensordicts
-        # outside the timing (the latter also carry the last action); the robots restart below.
+        # outside the timing; the robots restart below.
+        box["td"] = loop(reset(), 2)
         box["td"] = reset()
-        with torch.no_grad(), torch_threads(1):
-            for _ in range(2):
-                _, box["td"] = env.step_and_maybe_reset(policy(box["td"]))
-        box["td"] = reset()
+
+    def record():
+        setup()
+        initial, controls = base._state.copy(), []
+        box["td"] = loop(box["td"], env_steps, lambda: controls.append(base._ctrl.copy()))
+        return initial, np.stack(controls), base._state.copy()
 
     def finish():
         env.close()
@@ -264,31 +297,36 @@ def policy_workload(policy_factory, task: str, n: int, steps: int, seed: int) ->
                 "physics_steps": env_steps * n * base.n_substeps,
                 "fallen": int((box["td"]["pelvis_pos"][:, 2] < 0.6).sum())}
 
-    return Workload(run, setup, finish)
+    return Workload(run, setup, finish, record)
 
 
 def bench_policy(policy_factory, task: str, n: int, steps: int, seed: int, repeats: int,
-                 name: str = "(d) env + policy") -> dict:
-    """Row (d): :func:`policy_workload` timed."""
+                 name: str = "(d) env + policy", ceiling_threads: int = 0) -> list[dict]:
+    """Row (d), :func:`policy_workload` timed, and (``ceiling_threads`` > 0) its ceiling: row (a)
+    of the same states and controls (``replay``) on that many threads."""
     work = policy_workload(policy_factory, task, n, steps, seed)
-    return timed_row(name, n, work, repeats)
+    replay = work.record() if ceiling_threads else None
+    rows = [timed_row(name, n, work, repeats)]
+    if replay is not None:
+        rows.append(bench_rollout(task, steps, ceiling_threads, seed, repeats, batch=n, replay=replay))
+    return rows
 
 
 def interleaved_ratio(task: str, n: int, steps: int, seed: int, repeats: int, rounds: int,
-                      per_call: int, policy_factory=None) -> dict:
-    """(d) compiled / the per-call ceiling (a) at the same N, timed ``rounds`` times in turn (each
-    the best of ``repeats``) on one set-up of each: the median and range of the per-round ratios.
-    Rows timed minutes apart scatter with whatever else the machine does; a pair timed back to
-    back shares it. ``policy_factory`` defaults to the compiled B4LC."""
-    ceiling = rollout_workload(task, steps, os.cpu_count() or 1, seed, per_call, batch=n)
+                      nthread: int, policy_factory=None) -> dict:
+    """(d) compiled / its ceiling (a) (the same states and controls, a call per control step, on
+    ``nthread`` threads), timed ``rounds`` times in turn (each the best of ``repeats``) on one
+    set-up of each: the median and range of the per-round ratios. Rows timed minutes apart
+    scatter with whatever else the machine does; a pair timed back to back shares it.
+    ``policy_factory`` defaults to the compiled B4LC."""
     loop = policy_workload(policy_factory or b4lc_factory(True), task, n, steps, seed)
+    ceiling = rollout_workload(task, steps, nthread, seed, batch=n, replay=loop.record())
     ratios = []
     for _ in tqdm(range(rounds), desc=f"d/a, N={n}", unit="round", leave=False):
-        rate_a = 1.0 / best_time(ceiling.run, repeats, ceiling.setup)[0]
-        rate_d = 1.0 / best_time(loop.run, repeats, loop.setup)[0]
-        ratios.append(rate_d / rate_a)
-    physics = ceiling.finish()["physics_steps"], loop.finish()["physics_steps"]
-    ratios = [r * physics[1] / physics[0] for r in ratios]  # per physics step, if the counts differ
+        seconds_a = best_time(ceiling.run, repeats, ceiling.setup)[0]
+        seconds_d = best_time(loop.run, repeats, loop.setup)[0]
+        ratios.append(seconds_a / seconds_d)
+    ceiling.finish(), loop.finish()
     return {"N": n, "rounds": rounds, "median": statistics.median(ratios), "min": min(ratios),
             "max": max(ratios), "ratios": ratios}
 
@@ -346,16 +384,13 @@ def main():
     rows.append(bench_dmcontrol(args.task, args.steps, args.seed, args.repeats))
     ceilings = {}
     if not args.no_policy:
-        rows.append(bench_policy(b4lc_factory(False), args.task, max(args.sizes), args.steps, args.seed,
-                                 args.repeats, "(d) env + B4LC (eager)"))
+        rows += bench_policy(b4lc_factory(False), args.task, max(args.sizes), args.steps, args.seed,
+                             args.repeats, "(d) env + B4LC (eager)")
         for n_pol in args.policy_sizes:
-            ceilings[n_pol] = (per_call if n_pol == ROLLOUT_BATCH else
-                               bench_rollout(args.task, args.steps, args.threads, args.seed, args.repeats,
-                                             per_call=n_substeps, batch=n_pol))
-            if ceilings[n_pol] is not per_call:
-                rows.append(ceilings[n_pol])
-            rows.append(bench_policy(b4lc_factory(True), args.task, n_pol, args.steps, args.seed,
-                                     args.repeats, "(d) env + B4LC (compiled)"))
+            loop_row, ceilings[n_pol] = bench_policy(b4lc_factory(True), args.task, n_pol, args.steps,
+                                                     args.seed, args.repeats, "(d) env + B4LC (compiled)",
+                                                     ceiling_threads=args.threads)
+            rows += [ceilings[n_pol], loop_row]
             rows.append(bench_control_step(args.task, n_pol, args.steps, args.seed, args.repeats))
 
     a_all = rows[1 if args.threads > 1 else 0]["physics_steps_per_s"]
@@ -369,14 +404,14 @@ def main():
     ratios[f"b(N={n}) / a({n_substeps} steps a call)"] = b_big / per_call["physics_steps_per_s"]
     for r in rows:  # the closed loop against the per-call ceiling at its own N
         if r["config"] == "(d) env + B4LC (compiled)":
-            ratios[f"d(N={r['N']}) / a({n_substeps} steps a call, N={r['N']})"] = (
+            ratios[f"d(N={r['N']}) / a(its states and controls, {n_substeps} steps a call)"] = (
                 r["physics_steps_per_s"] / ceilings[r["N"]]["physics_steps_per_s"])
     interleaved = [] if args.no_policy or args.rounds < 1 else [
-        interleaved_ratio(args.task, n_pol, args.steps, args.seed, args.repeats, args.rounds, n_substeps)
+        interleaved_ratio(args.task, n_pol, args.steps, args.seed, args.repeats, args.rounds, args.threads)
         for n_pol in args.policy_sizes]
     for r in interleaved:
-        ratios[f"d(N={r['N']}) / a({n_substeps} steps a call, N={r['N']}), median of {r['rounds']} "
-               "interleaved rounds"] = r["median"]
+        ratios[f"d(N={r['N']}) / a(its states and controls, {n_substeps} steps a call), median of "
+               f"{r['rounds']} interleaved rounds"] = r["median"]
     print(markdown(rows, a_all))
     for k, v in ratios.items():
         print(f"{k}: {v:.2f}")

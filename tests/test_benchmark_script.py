@@ -5,6 +5,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -29,7 +32,22 @@ def test_interleaved_ratio_pairs_the_closed_loop_with_its_ceiling():
     sys.path.insert(0, str(ROOT / "scripts"))
     import benchmark
 
-    r = benchmark.interleaved_ratio("walk", n=2, steps=400, seed=0, repeats=1, rounds=3, per_call=2,
+    r = benchmark.interleaved_ratio("walk", n=2, steps=400, seed=0, repeats=1, rounds=3, nthread=2,
                                     policy_factory=benchmark.b4lc_factory(False))
     assert r["N"] == 2 and r["rounds"] == 3 and len(r["ratios"]) == 3
     assert 0 < r["min"] <= r["median"] <= r["max"]
+
+
+def test_replayed_ceiling_simulates_the_closed_loops_states():
+    """Row (a) of a closed loop's states and controls ends where the loop ended (else it raises);
+    other controls do not."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import benchmark
+
+    loop = benchmark.policy_workload(benchmark.b4lc_factory(False), "walk", 2, 2000, 0)
+    initial, controls, final = loop.record()
+    loop.finish()
+    assert controls.shape[:3] == (500, 2, 2) and np.abs(controls).max() > 0  # B4LC's torques
+    benchmark.rollout_workload("walk", 2000, 2, 0, batch=2, replay=(initial, controls, final)).finish()
+    with pytest.raises(RuntimeError, match="final states"):
+        benchmark.rollout_workload("walk", 2000, 2, 0, batch=2, replay=(initial, 0 * controls, final))

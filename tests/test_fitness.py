@@ -359,6 +359,24 @@ def test_fitness_keys_are_all_the_fitness_reads():
     assert torch.equal(F.xcom_return(full, 3.0), F.xcom_return(kept, 3.0))
 
 
+def test_gait_report_keys_give_the_whole_episode_summary():
+    """rollout_batch(keys=FITNESS_KEYS + GAIT_REPORT_KEYS) gives the same per-episode summary and
+    gait term as the whole rollout (the PSO's k7 reads only these)."""
+    import math
+
+    from b4lc_torch.control import load_controller
+    from b4lc_torch.evaluation import episode_walk_violations, rollout_batch, summarise
+
+    full = rollout_batch(load_controller("hand_tuned"), "walk", 2, 5, time_limit=7, step_limit=8)
+    kept = full.select(*F.FITNESS_KEYS, *F.GAIT_REPORT_KEYS)
+    for a, b in zip(summarise(full, steps=8)["episodes"], summarise(kept, steps=8)["episodes"]):
+        assert a["steps"] == 8
+        for k, v in a.items():
+            assert v == b[k] or (isinstance(v, float) and math.isnan(v) and math.isnan(b[k])), k
+    assert torch.equal(episode_walk_violations(full, steps=8), episode_walk_violations(kept, steps=8))
+    assert set(kept.keys(True, True)) < set(full.keys(True, True))
+
+
 def test_fall_diagnosis_reads_the_last_window_of_each_episode():
     td = make_td(B=2, T=200, dt=0.01)           # 1 s = 100 rows, 0.8 s = 80
     td["com_vel"][0, :, 0] = 1.0

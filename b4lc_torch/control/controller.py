@@ -11,7 +11,7 @@ so the module works at any batch size and resets with the env's partial resets.
 from __future__ import annotations
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from torch import nn
 from torchrl.data import Composite, Unbounded
@@ -159,23 +159,52 @@ class B4LC(TensorDictModuleBase):
             raise KeyError('B4LC: the tensordict has no controller state ("b4lc", "mode"): add the primer, '
                            'TransformedEnv(env, policy.make_primer()), or set '
                            'policy.state_spec(env.batch_size).zero() into the reset tensordict')
-        return self._step(td)
+        return self._write(td, self._step(self._read(td)))
 
-    def control_step(self, td: TensorDictBase) -> TensorDictBase:
-        """One control step of every robot in ``td`` (what ``forward`` runs, compiled or not)."""
+    @staticmethod
+    def _read(td: TensorDictBase) -> dict:
+        """The inputs of :meth:`control_step` as plain dicts of tensors: a compiled step then
+        guards on a few tensors, not on a tensordict's keys (a third of a step at 32 robots)."""
+        params = td.get(("b4lc", "motor_params"), None)
+        return {"obs": {k: td.get(k) for k in OBS_KEYS}, "state": {k: td.get(("b4lc", k)) for k in STATE},
+                **({} if params is None else {"motor_params": params})}
+
+    @staticmethod
+    def _write(td: TensorDictBase, out: dict) -> TensorDictBase:
+        """``td`` with the outputs of :meth:`control_step` under the keys of ``out_keys``: each group
+        (next state, torques, activities) goes in as one tensordict, not leaf by leaf (37 nested
+        ``set`` calls cost about as much as the compiled step itself)."""
+        def group(entries: dict) -> TensorDict:  # every entry is a fresh [B, ...] tensor of td's device
+            return TensorDict._new_unsafe(entries, batch_size=td.batch_size, device=td.device, nested=False)
+
+        td.set("action", out["action"])
+        td.set(("next", "b4lc"), group(out["next"]))
+        b4lc = td.get("b4lc")
+        for k in ("delta_xcom", "lock_hip_torque"):
+            b4lc.set(k, out[k])
+        for g in ("torque", "activity"):
+            b4lc.set(g, group(out[g]))
+        return td
+
+    def control_step(self, x: dict) -> dict:
+        """One control step of every robot (what ``forward`` runs, compiled or not) on the
+        inputs of :meth:`_read`: ``x["obs"]`` the observations, ``x["state"]`` the controller
+        state, optional ``x["motor_params"]``. Returns ``"action"``, the next state under
+        ``"next"``, ``"delta_xcom"``, ``"lock_hip_torque"`` and the per-unit ``"torque"`` and
+        ``"activity"``."""
         c, dt = self.config, self.dt
-        s = {k: td.get(("b4lc", k)) for k in STATE}
-        B = td.batch_size[0]
-        q, qd = td.get("joint_pos"), td.get("joint_vel")
+        obs, s = x["obs"], x["state"]
+        q, qd = obs["joint_pos"], obs["joint_vel"]
+        B = q.shape[0]
         leg_q, leg_qd = q[:, :12].view(B, 2, 6), qd[:, :12].view(B, 2, 6)
-        rpy, angvel = td.get("pelvis_rpy"), td.get("pelvis_angvel")
+        rpy, angvel = obs["pelvis_rpy"], obs["pelvis_angvel"]
         roll, pitch, yaw = rpy[:, 0:1], rpy[:, 1:2], rpy[:, 2:3]
         cy, sy = torch.cos(yaw), torch.sin(yaw)
         # World angular velocity and horizontal vectors in the heading (yaw) frame.
         rate = torch.cat([cy * angvel[:, 0:1] + sy * angvel[:, 1:2],
                           -sy * angvel[:, 0:1] + cy * angvel[:, 1:2], angvel[:, 2:3]], -1)
-        feet = td.get("foot_pos").view(B, 2, 3)
-        com, com_vel, xcom = td.get("com"), td.get("com_vel"), td.get("xcom")
+        feet = obs["foot_pos"].view(B, 2, 3)
+        com, com_vel, xcom = obs["com"], obs["com_vel"], obs["xcom"]
 
         def heading(v):  # [..., 3] -> (forward, lateral) components in the heading frame
             c_, s_ = (cy[:, 0], sy[:, 0]) if v.dim() == 2 else (cy, sy)
@@ -185,7 +214,7 @@ class B4LC(TensorDictModuleBase):
         com_f, _ = heading(com)
         vel_f, vel_l = heading(com_vel)
         xcom_f, xcom_l = heading(xcom)
-        force = td.get("foot_force").view(B, 2, 2)
+        force = obs["foot_force"].view(B, 2, 2)
         load = force.sum(-1)
         contact = load > self.contact_force
         thigh = pitch + leg_q[..., HIP_Y]                    # [B, 2]
@@ -234,7 +263,7 @@ class B4LC(TensorDictModuleBase):
         weight = support / support.sum(-1, keepdim=True).clamp_min(1)
 
         # -- motor patterns (feed-forward) ----------------------------------------------------
-        params = td.get(("b4lc", "motor_params"), None)
+        params = x.get("motor_params")
         t_lp = torch.where(pr, phase_time, torch.full_like(phase_time, -1.0))
         t_ahs = torch.where(swing, leg_clock, torch.full_like(leg_clock, -1.0))
         tau_lp, tau_ahs = self.motor_patterns(t_lp, t_ahs, params)
@@ -242,7 +271,7 @@ class B4LC(TensorDictModuleBase):
         # -- reflexes (feedback) --------------------------------------------------------------
         # Swing leg: Active Hip Swing, guidance and Lock Hip (sagittal), foot placement (lateral).
         swing_hip_y, tau_lh = R.swing_hip(ls, hs, tau_ahs, swing_target, thigh, thigh_rate, fp, phase_time)
-        foot_vel_l = heading(td.get("foot_vel").view(B, 2, 3))[1]
+        foot_vel_l = heading(obs["foot_vel"].view(B, 2, 3))[1]
         swing_hip_x = R.lateral_foot_placement(swing, xcom_l[:, None], self.side, vel_l[:, None], feet_l,
                                                foot_vel_l, fp)
         swing_hip_z = torch.where(swing | pr, R.pd(fp["kp_yaw"], fp["kd_yaw"], -leg_q[..., HIP_Z],
@@ -319,14 +348,9 @@ class B4LC(TensorDictModuleBase):
         delta_xcom = R.xcom_correction(xcom_f[:, None] - foot_f, lead_progress, self.v_ref,
                                        c["xcom"]["step_duration"])
 
-        td.set("action", action)
         new_state = {"mode": mode, "mode_time": mode_time, "phase": phase, "phase_time": phase_time,
                      "leg_clock": leg_clock, "cfv_integral": integral, "cfv_hold": cfv_hold,
                      "cfv_clock": cfv_clock, "cfv_place": cfv_place, "ground_pitch": ground}
-        for k, v in new_state.items():
-            td.set(("next", "b4lc", k), v)
-        td.set(("b4lc", "delta_xcom"), delta_xcom)
-        td.set(("b4lc", "lock_hip_torque"), tau_lh)
         ones = torch.ones_like(thigh)
         torques = {"leg_propel": tau_lp, "active_hip_swing": torch.where(ls, tau_ahs, 0 * tau_ahs),
                    "lock_hip": tau_lh, "cfv": tau_cfv, "posture": posture, "foot_placement": free,
@@ -339,7 +363,5 @@ class B4LC(TensorDictModuleBase):
                     "initiation_push": (tau_push != 0).float(),
                     "posture": weight, "foot_placement": swing.float(), "knee": ones, "ankle": ones,
                     "holds": ones[:, :1]}
-        for u in UNITS:
-            td.set(("b4lc", "torque", u), torques[u])
-            td.set(("b4lc", "activity", u), activity[u])
-        return td
+        return {"action": action, "next": new_state, "delta_xcom": delta_xcom, "lock_hip_torque": tau_lh,
+                "torque": {u: torques[u] for u in UNITS}, "activity": {u: activity[u] for u in UNITS}}

@@ -33,11 +33,11 @@ OBS_DIMS = {
     "pelvis_angvel": 3, "torso_rpy": 3, "torso_angvel": 3, "com": 3, "com_vel": 3, "xcom": 3,
     "foot_pos": 6, "foot_vel": 6, "foot_force": 4, "time": 1, "step_count": 1,
 }
-_STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS  # layout of a state row: time, qpos, qvel, ...
+STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS  # layout of a state row: time, qpos, qvel, ...
 # Layout of a control row: ctrl [nu], qfrc_applied [nv], xfrc_applied [nbody, 6]. mj_step reads
 # the applied forces from MjData, but a rollout sets MjData from its inputs, so they go in here.
-_CTRL = int(mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_QFRC_APPLIED
-            | mujoco.mjtState.mjSTATE_XFRC_APPLIED)
+CONTROL_SPEC = int(mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_QFRC_APPLIED
+                   | mujoco.mjtState.mjSTATE_XFRC_APPLIED)
 # A joint or body moving faster than this (rad/s, m/s) is a diverging simulation, not a robot.
 MAX_SPEED = 1e4
 
@@ -143,7 +143,7 @@ class BipedEnv(EnvBase):
         self._fall_limits, self._v_ref, self._step_limit = (task0.fall_limits, task0.v_ref,
                                                             task0.step_limit)
         self._stall = None if task0.stall is None else readings.StallDetector(num_envs, *task0.stall)
-        n, nstate, k = num_envs, mujoco.mj_stateSize(model, _STATE), self.n_substeps
+        n, nstate, k = num_envs, mujoco.mj_stateSize(model, STATE_SPEC), self.n_substeps
         # One row per robot: its state (time, qpos, qvel), then its sensordata; one gather of
         # these rows reads every observation (``step_count``, not in the rows, is written after).
         self._rows = np.zeros((n, nstate + model.nsensordata))
@@ -163,7 +163,7 @@ class BipedEnv(EnvBase):
         # Rollout buffers: the initial states, controls held over the k physics steps, states and
         # sensors of each.
         self._start = np.zeros((n, nstate))
-        self._ctrl = np.zeros((n, k, mujoco.mj_stateSize(model, _CTRL)))
+        self._ctrl = np.zeros((n, k, mujoco.mj_stateSize(model, CONTROL_SPEC)))
         self._torque = self._ctrl[..., :model.nu]
         self._applied = self._ctrl[..., model.nu:]
         self._qfrc = self._applied[..., :model.nv]
@@ -208,12 +208,12 @@ class BipedEnv(EnvBase):
 
     def _write_physics(self, i: int) -> None:
         physics = self._suite_envs[i].physics
-        mujoco.mj_setState(self._models[i], physics.data.ptr, self._state[i], _STATE)
+        mujoco.mj_setState(self._models[i], physics.data.ptr, self._state[i], STATE_SPEC)
         mujoco.mj_forward(self._models[i], physics.data.ptr)
 
     def _read_physics(self, i: int) -> None:
         data = self._suite_envs[i].physics.data.ptr
-        mujoco.mj_getState(self._models[i], data, self._state[i], _STATE)
+        mujoco.mj_getState(self._models[i], data, self._state[i], STATE_SPEC)
         self._sensordata[i] = data.sensordata
         self._qfrc[i] = data.qfrc_applied
         self._xfrc[i] = data.xfrc_applied
@@ -246,7 +246,7 @@ class BipedEnv(EnvBase):
         with np.errstate(invalid="ignore"):
             expected = start[:, 0] + self._step_time
         self._rollout.rollout(models, self._thread_datas, start, ctrl,
-                              control_spec=_CTRL, skip_checks=True, nstep=self.n_substeps,
+                              control_spec=CONTROL_SPEC, skip_checks=True, nstep=self.n_substeps,
                               initial_warmstart=None, state=self._states_out[:m],
                               sensordata=self._sensors_out[:m],
                               chunk_size=-(-m // len(self._thread_datas)))

@@ -221,10 +221,10 @@ class MotorPatternProblem:
                  weights: tuple[float, ...], v_ref: float, num_threads: int | None = None,
                  task: str = "walk", compile: bool = False, episodes: int = 1, workers: int = 1,
                  backend: str = "local", ray_address: str | None = None, gait_weight: float = 0.0):
-        from b4lc_torch.fitness import FITNESS_KEYS, fitness  # fails here, before any simulation
+        from b4lc_torch.fitness import FITNESS_KEYS, GAIT_REPORT_KEYS, fitness  # fails here, before any simulation
 
         self._fitness, self.gait_weight = fitness, float(gait_weight)
-        self._keys = None if self.gait_weight else FITNESS_KEYS  # the gait report reads every entry
+        self._keys = FITNESS_KEYS + (GAIT_REPORT_KEYS if self.gait_weight else ())
         self.config = controller_config
         self.steps, self.time_limit, self.weights, self.v_ref = steps, time_limit, weights, v_ref
         self.num_threads, self.task, self.episodes = num_threads, task, int(episodes)
