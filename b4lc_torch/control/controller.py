@@ -163,8 +163,8 @@ class B4LC(TensorDictModuleBase):
 
     @staticmethod
     def _read(td: TensorDictBase) -> dict:
-        """The inputs of :meth:`control_step` as plain dicts of tensors: a compiled step then
-        guards on a few tensors, not on a tensordict's keys (a third of a step at 32 robots)."""
+        """The inputs of :meth:`control_step` as plain dicts of tensors: the compiled graph then
+        reads and returns tensors only, and no tensordict writes are replayed after it."""
         params = td.get(("b4lc", "motor_params"), None)
         return {"obs": {k: td.get(k) for k in OBS_KEYS}, "state": {k: td.get(("b4lc", k)) for k in STATE},
                 **({} if params is None else {"motor_params": params})}
