@@ -326,7 +326,8 @@ def interleaved_ratio(task: str, n: int, steps: int, seed: int, repeats: int, ro
         seconds_a = best_time(ceiling.run, repeats, ceiling.setup)[0]
         seconds_d = best_time(loop.run, repeats, loop.setup)[0]
         ratios.append(seconds_a / seconds_d)
-    ceiling.finish(), loop.finish()
+    ceiling.finish()
+    loop.finish()
     return {"N": n, "rounds": rounds, "median": statistics.median(ratios), "min": min(ratios),
             "max": max(ratios), "ratios": ratios}
 
