@@ -17,7 +17,11 @@ covers, so that running away does not pay) + 10 for 30 steps upright, minus
 * ``--gait-weight w`` times the episode's distance from a human-like walk
   (:func:`b4lc_torch.evaluation.walk_violation` of its gait report: flight, double support,
   stance share, step time, force peaks, knee angles, speed);
-* ``--flight-weight w`` times the flight fraction, ``--speed-weight w`` times |speed - V_ref|.
+* ``--flight-weight w`` times the flight fraction, ``--speed-weight w`` times |speed - V_ref|;
+* ``--table1-weight w`` times the mean of the episode's four Table I columns (torque per cycle of
+  ankles and hips, velocity deviation, ΔXcom), each relative to the preset's own value (measured
+  first, on ``--seeds`` x 4 robots of other seeds): what the PSO of the motor patterns improves,
+  here with any reflex gain free.
 
 ``--task rough --max-height h`` searches on rough ground. Writes the best values as a complete
 preset YAML (``--output``, with the command in its header), or as JSON for a ``.json`` path.
@@ -78,17 +82,26 @@ def with_values(base: dict, names: list[str], values: torch.Tensor) -> tuple[dic
     return cfg, motor
 
 
+def episodes(base: dict, names: list[str], values: torch.Tensor, seconds: float, seed: int, *,
+             cfv: str | None, task: str, max_height: float | None):
+    """``(policy, rollout)``: one episode per row of ``values`` [B, G] (robot i seeded ``seed + i``)."""
+    cfg, motor = with_values(base, names, values)
+    policy = B4LC(cfg, make_cfv(cfg, cfv), compile=True)
+    inputs = None if motor is None else {("b4lc", "motor_params"): motor}
+    return policy, E.run_episodes(policy, task, episodes=len(values), seed=seed, steps=30, time_limit=seconds,
+                                  max_height=max_height, inputs=inputs)
+
+
 def evaluate(base: dict, gains: torch.Tensor, seeds: int, seconds: float, seed: int,
              cfv: str | None = None, names: list[str] = GAINS, task: str = "walk",
              max_height: float | None = None, flight_weight: float = 0.0,
-             speed_weight: float = 0.0, gait_weight: float = 0.0) -> torch.Tensor:
+             speed_weight: float = 0.0, gait_weight: float = 0.0, table1_weight: float = 0.0,
+             table1_base: torch.Tensor | None = None) -> torch.Tensor:
     """Fitness of each row of ``gains`` [P, G] (the values of ``names``): the mean over ``seeds``
-    robots of distance + success - the penalties (see the module docstring)."""
-    cfg, motor = with_values(base, names, gains.repeat_interleave(seeds, 0))
-    policy = B4LC(cfg, make_cfv(cfg, cfv), compile=True)
-    inputs = None if motor is None else {("b4lc", "motor_params"): motor}
-    td = E.run_episodes(policy, task, episodes=len(gains) * seeds, seed=seed, steps=30,
-                        time_limit=seconds, max_height=max_height, inputs=inputs)
+    robots of distance + success - the penalties (see the module docstring); ``table1_base``
+    [4]: the Table I columns the ``table1_weight`` term is relative to."""
+    policy, td = episodes(base, names, gains.repeat_interleave(seeds, 0), seconds, seed, cfv=cfv, task=task,
+                          max_height=max_height)
     mask = episode_mask(td)
     last = mask.long().cumsum(1).argmax(1)
     x = td["next", "com"][..., 0]
@@ -99,9 +112,27 @@ def evaluate(base: dict, gains: torch.Tensor, seeds: int, seconds: float, seed: 
     gait = torch.zeros_like(distance)
     if gait_weight:  # the gait report only when it is weighed (it loops over every stance)
         gait = E.episode_walk_violations(td, v_ref=policy.v_ref).to(distance.dtype)
+    table1 = torch.zeros_like(distance)
+    if table1_weight:
+        table1 = (table1_columns(td) / table1_base).nan_to_num(TABLE1_FALLBACK).mean(-1).to(distance.dtype)
     fitness = (distance + 10.0 * success - flight_weight * flight - speed_weight * speed_error
-               - gait_weight * gait)
+               - gait_weight * gait - table1_weight * table1)
     return fitness.view(len(gains), seeds).mean(1).double()
+
+
+TABLE1_FALLBACK = 2.0  # an episode without a Table I value (no cyclic walking) counts as twice the preset's
+
+
+def table1_columns(td) -> torch.Tensor:
+    """``[B, 4]`` Table I columns (:data:`~b4lc_torch.evaluation.TABLE1_KEYS`) of each episode."""
+    metrics = E.episode_metrics(td)
+    return torch.stack([metrics[k].double() for k in E.TABLE1_KEYS], -1)
+
+
+def preset_table1(base: dict, names: list[str], robots: int, seconds: float, seed: int, **kwargs) -> torch.Tensor:
+    """``[4]`` the preset's own Table I columns: the NaN-skipping mean over ``robots`` episodes."""
+    own = torch.tensor([get(base, k) for k in names], dtype=torch.float64)[None].expand(robots, -1)
+    return table1_columns(episodes(base, names, own, seconds, seed, **kwargs)[1]).nanmean(0)
 
 
 def search_bounds(base: dict, names: list[str], ranges: dict[str, tuple[float, float]]):
@@ -150,6 +181,8 @@ def main() -> None:
     p.add_argument("--flight-weight", type=float, default=0.0, help="penalty per unit flight fraction")
     p.add_argument("--speed-weight", type=float, default=0.0, help="penalty per m/s of speed error")
     p.add_argument("--gait-weight", type=float, default=0.0, help="penalty per unit of walk_violation")
+    p.add_argument("--table1-weight", type=float, default=0.0,
+                   help="penalty per unit of the mean Table I column relative to the preset's")
     p.add_argument("--output", default="outputs/tune_reflexes/best.yaml")
     a = p.parse_args()
     base = load_config(a.preset)
@@ -168,12 +201,18 @@ def main() -> None:
                         inertia=make_inertia("linear", n_iterations=a.iterations, w_start=0.8, w_end=0.4))
     os.makedirs(os.path.dirname(a.output) or ".", exist_ok=True)
     command = "python scripts/tune_reflexes.py " + " ".join(sys.argv[1:])
+    table1_base = None
+    if a.table1_weight:
+        table1_base = preset_table1(base, names, 4 * a.seeds, a.seconds, seed=a.seed, cfv=a.cfv,
+                                    task=a.task, max_height=a.max_height)
+        print("preset's Table I columns:", dict(zip(E.TABLE1_KEYS, table1_base.tolist())))
     bar = tqdm(range(a.iterations), desc="tune_reflexes", unit="it")
     for it in bar:
         t0 = time.time()
         fitness = evaluate(base, pso.ask(), a.seeds, a.seconds, seed=a.seed + 1000 * (it + 1), cfv=a.cfv,
                            names=names, task=a.task, max_height=a.max_height, flight_weight=a.flight_weight,
-                           speed_weight=a.speed_weight, gait_weight=a.gait_weight)
+                           speed_weight=a.speed_weight, gait_weight=a.gait_weight,
+                           table1_weight=a.table1_weight, table1_base=table1_base)
         pso.tell(fitness)
         bar.set_postfix(best=f"{float(pso.best_fitness):.2f}", max=f"{float(fitness.max()):.2f}",
                         mean=f"{float(fitness.mean()):.2f}", s=f"{time.time() - t0:.0f}")
