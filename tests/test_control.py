@@ -562,14 +562,16 @@ def test_initiation_push_and_cfv_only_in_cyclic_walking(pol, batch4):
 
 
 class _ConstantCFV(torch.nn.Module):
-    """A CFV slot with a second output: ankle torque 0, foot-placement offset ``place`` per leg."""
+    """A CFV slot with further outputs: ankle torque 0, then ``swing`` per leg (foot-placement
+    offset, and swing knee flexion if given)."""
 
-    def __init__(self, place):
+    def __init__(self, *swing):
         super().__init__()
-        self.place = place
+        self.swing = swing
 
     def forward(self, state, error, integral):
-        return torch.stack([torch.zeros_like(state[..., 0]), torch.full_like(state[..., 0], self.place)], -1)
+        zero = torch.zeros_like(state[..., 0])
+        return torch.stack([zero, *(torch.full_like(zero, v) for v in self.swing)], -1)
 
 
 def test_cfv_second_output_moves_the_swing_target_forward_in_cyclic_walking(batch4):
@@ -589,6 +591,27 @@ def test_cfv_second_output_moves_the_swing_target_forward_in_cyclic_walking(batc
     kp = cfg["foot_placement"]["kp"]
     assert (lh0[3, 0] - lh1[3, 0]).item() == pytest.approx(kp * 0.1, rel=1e-4)  # target -0.1 rad: more flexion
     assert out["b4lc", "torque", "cfv"].abs().max().item() == 0.0
+
+
+def test_cfv_third_output_flexes_the_swing_knee_in_cyclic_walking(batch4):
+    """A third CFV output is held as ``cfv_clear`` in cyclic walking only (robots 2, 3) and adds
+    that many rad to the swing knee's flexion target: robot 3's left leg, put into leg swing just
+    after lift-off, flexes harder with 0.1 rad held; the other robots (0 held) are unchanged."""
+    cfg = load_config("hand_tuned")
+    td = batch4.clone()
+    td["b4lc", "cfv_clock"][:] = 1.0
+    out = _run(B4LC(cfg, cfv=_ConstantCFV(0.0, 0.1)), td)
+    assert out["next", "b4lc", "cfv_clear"][:, 0].tolist() == pytest.approx([0.0, 0.0, 0.1, 0.1])
+    assert out["next", "b4lc", "cfv_place"].abs().max().item() == 0.0
+    swinging = batch4.clone()
+    swinging["b4lc", "phase"][3, 0] = LS
+    swinging["b4lc", "phase_time"][3, 0] = swinging["b4lc", "leg_clock"][3, 0] = 0.0
+    held = swinging.clone()
+    held["b4lc", "cfv_clear"][3] = 0.1
+    base = B4LC(cfg, cfv=_ConstantCFV(0.0, 0.0))
+    knee0, knee1 = (_run(base, x)["b4lc", "torque", "knee"] for x in (swinging, held))
+    assert (knee1[3, 0] - knee0[3, 0]).item() > 1.0  # N m towards more flexion
+    torch.testing.assert_close(knee1[:3], knee0[:3])
 
 
 def test_compiled_controller_matches_eager(batch4):

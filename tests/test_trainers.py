@@ -227,6 +227,21 @@ def test_emrl_with_a_placement_output_learns_and_loads_both_outputs(tmp_path):
         make_trainer(make_cfg(tmp_path / "bad", *tiny, "trainer.placement_scale=-1"))
 
 
+def test_emrl_clearance_output_is_the_third_and_needs_the_placement(tmp_path):
+    """trainer.clearance_scale adds a third output (swing knee flexion) after the placement's:
+    theta holds three blocks with their own scales and clamps; alone it is a one-line error."""
+    tiny = [o for o in EMRL_TINY if not o.startswith("trainer.placement_scale")]
+    trainer = make_trainer(make_cfg(tmp_path / "run", *tiny, "trainer.placement_scale=0.004",
+                                    "trainer.max_placement=0.1", "trainer.clearance_scale=0.02",
+                                    "trainer.max_clearance=0.5", "compile=false"))
+    net = trainer.net
+    assert net.n_outputs == 3 and net.theta.shape == (3 * net.n_features,)
+    assert net.output_scale == (1.0, 0.004, 0.02) and net.max_torque == (60.0, 0.1, 0.5)
+    trainer.problem.close()
+    with pytest.raises(ConfigError, match="trainer.clearance_scale: needs trainer.placement_scale"):
+        make_trainer(make_cfg(tmp_path / "bad", *EMRL_TINY, "trainer.clearance_scale=0.02"))
+
+
 def test_load_cfv_checkpoint_errors(emrl_run, pso_run, tmp_path):
     def one_line(excinfo):
         msg = str(excinfo.value)

@@ -32,6 +32,7 @@ STATE = {
     "cfv_integral": ((1,), torch.float32), "cfv_hold": ((2,), torch.float32),
     "cfv_clock": ((1,), torch.float32),
     "cfv_place": ((1,), torch.float32),  # rad, the CFV's swing foot-placement offset (second output)
+    "cfv_clear": ((1,), torch.float32),  # rad, the CFV's extra swing knee flexion (third output)
     "ground_pitch": ((1,), torch.float32),  # world pitch of the ground under the feet (< 0 uphill)
 }
 # Time constant (s) of the ground-pitch estimate from the soles lying flat on the ground.
@@ -145,14 +146,17 @@ class B4LC(TensorDictModuleBase):
 
     @staticmethod
     def _cfv_outputs(out: torch.Tensor, lead: torch.Tensor, cyclic: torch.Tensor
-                     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """The CFV slot's output split into ankle torques ``[B, 2]`` and the swing foot-placement
-        offset ``[B, 1]`` (rad, added to ``theta0``): a slot with a second output per leg
-        (``[B, 2, 2]``) places the swing foot by the supporting legs' (``lead``) value, in cyclic
-        walking only; an ankle-only slot (``[B, 2]``, the paper) leaves the placement alone."""
+                     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The CFV slot's output split into ankle torques ``[B, 2]``, the swing foot-placement
+        offset ``[B, 1]`` (rad, added to ``theta0``) and the swing knee's extra flexion ``[B, 1]``
+        (rad, added to ``knee.swing_angle``): a slot with a second (third) output per leg,
+        ``[B, 2, 2]`` (``[B, 2, 3]``), sets them from the supporting legs' (``lead``) values, in
+        cyclic walking only; an ankle-only slot (``[B, 2]``, the paper) leaves the swing leg alone."""
+        zero = out.new_zeros(out.shape[0], 1)
         if out.dim() == 2:
-            return out, torch.zeros_like(out[:, :1])
-        return out[..., 0], (lead * out[..., 1]).sum(-1, keepdim=True) * cyclic
+            return out, zero, zero
+        swing = [(lead * out[..., j]).sum(-1, keepdim=True) * cyclic for j in range(1, out.shape[-1])]
+        return out[..., 0], swing[0], swing[1] if len(swing) > 1 else zero
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         if td.get(("b4lc", "mode"), None) is None:
@@ -286,7 +290,7 @@ class B4LC(TensorDictModuleBase):
         hips = posture + free                                                              # [B, 2, 3]
 
         tau_knee = R.knee_reflex(wa, pr, ls, hs, leg_clock, thigh, swing_target, leg_q[..., KNEE],
-                                 leg_qd[..., KNEE], c["knee"], s["ground_pitch"])
+                                 leg_qd[..., KNEE], c["knee"], s["ground_pitch"], s["cfv_clear"])
 
         # Ankles: swing foot pitch and stance compliance, soles kept level; with both feet down
         # (standing, the weight shift of walking initiation) the standing balance on the XcoM.
@@ -320,12 +324,14 @@ class B4LC(TensorDictModuleBase):
         cfv_clock = s["cfv_clock"] + dt
         cyclic_now = (mode == M.CYCLIC_WALKING).float()
         if self.cfv is None:
-            cfv_hold, cfv_place = torch.zeros_like(s["cfv_hold"]), torch.zeros_like(s["cfv_place"])
+            cfv_hold, cfv_place, cfv_clear = (torch.zeros_like(s[k]) for k in ("cfv_hold", "cfv_place", "cfv_clear"))
         else:
             due = cfv_clock >= self.cfv_period - 1e-6
-            cfv_hold, cfv_place = self._cfv_outputs(self.cfv(cfv_state, error, integral), lead, cyclic_now)
+            cfv_hold, cfv_place, cfv_clear = self._cfv_outputs(self.cfv(cfv_state, error, integral), lead,
+                                                               cyclic_now)
             cfv_hold = torch.where(due, cfv_hold, s["cfv_hold"])
             cfv_place = torch.where(due, cfv_place, s["cfv_place"])
+            cfv_clear = torch.where(due, cfv_clear, s["cfv_clear"])
             cfv_clock = torch.where(due, torch.zeros_like(cfv_clock), cfv_clock)
         on_ground = (contact | stance | pr).float() * walking
         ground_share = on_ground / on_ground.sum(-1, keepdim=True).clamp_min(1)
@@ -350,7 +356,8 @@ class B4LC(TensorDictModuleBase):
 
         new_state = {"mode": mode, "mode_time": mode_time, "phase": phase, "phase_time": phase_time,
                      "leg_clock": leg_clock, "cfv_integral": integral, "cfv_hold": cfv_hold,
-                     "cfv_clock": cfv_clock, "cfv_place": cfv_place, "ground_pitch": ground}
+                     "cfv_clock": cfv_clock, "cfv_place": cfv_place, "cfv_clear": cfv_clear,
+                     "ground_pitch": ground}
         ones = torch.ones_like(thigh)
         torques = {"leg_propel": tau_lp, "active_hip_swing": torch.where(ls, tau_ahs, 0 * tau_ahs),
                    "lock_hip": tau_lh, "cfv": tau_cfv, "posture": posture, "foot_placement": free,

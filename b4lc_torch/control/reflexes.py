@@ -129,7 +129,8 @@ def lateral_foot_placement(swing: torch.Tensor, xcom_lateral: torch.Tensor, side
 def knee_reflex(weight_acceptance: torch.Tensor, propulsion: torch.Tensor, leg_swing: torch.Tensor,
                 heel_strike: torch.Tensor, leg_clock: torch.Tensor, thigh: torch.Tensor,
                 swing_target: torch.Tensor, knee: torch.Tensor, knee_rate: torch.Tensor,
-                kn: dict, ground: torch.Tensor | float = 0.0) -> torch.Tensor:
+                kn: dict, ground: torch.Tensor | float = 0.0,
+                clearance: torch.Tensor | float = 0.0) -> torch.Tensor:
     """Knee torque ``[B, 2]``: yielding in weight acceptance, locking in stabilization, released in
     propulsion; in leg swing flexed to ``swing_angle`` for foot clearance, then extended to
     ``landing_angle`` (from ``extend_after`` s after lift-off over ``extend_ramp`` s, and with the
@@ -138,7 +139,8 @@ def knee_reflex(weight_acceptance: torch.Tensor, propulsion: torch.Tensor, leg_s
     The extension must be done by the time the thigh reaches its target, or the foot lands under
     the body. With ``c_ground`` set the swing flexion grows by that many rad per rad of incline
     (``ground``, the ground's world pitch), up or down: uphill the ground rises under the swinging
-    foot, downhill the stance leg lowers the hip.
+    foot, downhill the stance leg lowers the hip. ``clearance`` (rad) is added to the swing flexion
+    as well: the learned CFV's third output (foot clearance over rough ground).
     """
     swing = leg_swing | heel_strike
     ramp = ((leg_clock - kn["extend_after"]) / kn["extend_ramp"]).clamp(0, 1)
@@ -151,7 +153,7 @@ def knee_reflex(weight_acceptance: torch.Tensor, propulsion: torch.Tensor, leg_s
         ramp = torch.maximum(ramp, ((kn["extend_thigh"] - thigh) / span).clamp(0, 1))
         kp_swing = kp_swing + (kn["kp_extend"] - kp_swing) * ramp
         kd_swing = kd_swing + (kn["kd_extend"] - kd_swing) * ramp
-    swing_angle = kn["swing_angle"]
+    swing_angle = kn["swing_angle"] + clearance
     if kn.get("c_ground") is not None:
         swing_angle = swing_angle + kn["c_ground"] * torch.as_tensor(ground).abs()
     swing_knee = swing_angle + (kn["landing_angle"] - swing_angle) * torch.where(leg_swing, ramp, 1.0)

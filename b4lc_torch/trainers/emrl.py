@@ -71,7 +71,7 @@ EMRL_KEYS = ("name", "episodes", "K", "num_best", "explore_scale", "decay", "min
              "init_std", "max_height", "steps", "time_limit", "base_controller", "eval_every",
              "eval_episodes", "plot_group", "num_threads", "converge_tol", "converge_patience",
              "common_terrain", "relative_to", "workers", "backend", "terrains", "density",
-             "placement_scale", "max_placement")
+             "placement_scale", "max_placement", "clearance_scale", "max_clearance")
 EMRL_MUTABLE = ("episodes", "eval_every", "eval_episodes", "plot_group", "num_threads",
                 "converge_tol", "converge_patience", "workers", "backend")
 #: ``trainer.relative_to``: the reference of a common-terrain return.
@@ -134,18 +134,21 @@ class EMRLSettings:
     density: float = terrain.DENSITY
     placement_scale: float | None = None
     max_placement: float | None = None
+    clearance_scale: float | None = None
+    max_clearance: float | None = None
 
     @property
     def n_outputs(self) -> int:
-        """1: the paper's ankle-only CFV; 2: ankle and swing foot placement."""
-        return 1 if self.placement_scale is None else 2
+        """1: the paper's ankle-only CFV; 2: ankle and swing foot placement; 3: and swing knee
+        flexion (foot clearance)."""
+        return 1 + (self.placement_scale is not None) + (self.clearance_scale is not None)
 
     def network(self, seed: int) -> CFVNetwork:
         """The CFV network these settings describe, ``theta`` drawn with ``seed``."""
-        scale, limit = (self.output_scale, self.max_torque)
-        if self.n_outputs == 2:
-            scale = (self.output_scale, self.placement_scale)
-            limit = None if self.max_torque is None else (self.max_torque, self.max_placement)
+        scale = (self.output_scale, self.placement_scale, self.clearance_scale)[:self.n_outputs]
+        limit = None
+        if self.max_torque is not None:
+            limit = (self.max_torque, self.max_placement, self.max_clearance)[:self.n_outputs]
         return CFVNetwork(RBFBasis(self.centers_per_dim, self.low, self.high, self.width_factor),
                           output_scale=scale, max_torque=limit, init_std=self.init_std, seed=seed,
                           n_outputs=self.n_outputs)
@@ -159,7 +162,8 @@ class EMRLSettings:
         check_keys(t, EMRL_KEYS)
         optional = ("max_episodes", "memory_updates", "plot_group", "num_threads", "max_torque",
                     "converge_tol", "converge_patience", "common_terrain", "relative_to", "workers",
-                    "backend", "terrains", "density", "placement_scale", "max_placement")
+                    "backend", "terrains", "density", "placement_scale", "max_placement", "clearance_scale",
+                    "max_clearance")
         if not isinstance(t.get("common_terrain", False), bool):
             raise ConfigError(f"trainer.common_terrain: must be true or false, got {t['common_terrain']!r}")
         relative_to = t.get("relative_to") or "mean_policy"
@@ -182,8 +186,17 @@ class EMRLSettings:
         max_placement = None
         if placement_scale is not None and t.get("max_torque") is not None:
             max_placement = check_float(t, "max_placement", gt=0.0)
+        clearance_scale = check_float(t, "clearance_scale", gt=0.0, none_ok=True)
+        max_clearance = None
+        if clearance_scale is not None:
+            if placement_scale is None:  # the outputs are ankle, placement, clearance, in this order
+                raise ConfigError("trainer.clearance_scale: needs trainer.placement_scale (the third output "
+                                  "follows the placement's)")
+            if t.get("max_torque") is not None:
+                max_clearance = check_float(t, "max_clearance", gt=0.0)
         return cls(
             placement_scale=placement_scale, max_placement=max_placement,
+            clearance_scale=clearance_scale, max_clearance=max_clearance,
             episodes=episodes, K=K, num_best=num_best,
             explore_scale=check_float(t, "explore_scale", gt=0.0),
             decay=check_float(t, "decay", gt=0.0, le=1.0), min_scale=check_float(t, "min_scale", gt=0.0),

@@ -28,6 +28,10 @@ placement_scale: 0.004     # beyond the paper: rad per unit of a second output t
                            #   leg's foot-placement angle theta0 (forward > 0), so an exploration of 15 moves
                            #   the step by 0.06 rad; null: the paper's ankle-only CFV
 max_placement: 0.2         # rad clamp of that offset (with max_torque set)
+clearance_scale: null      # beyond the paper: rad per unit of a third output theta_c^T Phi (needs placement_scale),
+                           #   added to the swing knee's flexion target knee.swing_angle (foot clearance);
+                           #   null: no third output
+max_clearance: 0.5         # rad clamp of that extra flexion (with max_torque set)
 init_std: 2.0              # theta_0 ~ N(0, init_std^2) ("initialized randomly", Sec. V-B)
 max_height: 0.07           # m, training ground: hand_tuned with CFV off walks 90 % of 4 cm and 66 % of 7 cm ground
 density: 1.2               # structures per m² of the training ground (the rough task's default)
