@@ -50,7 +50,7 @@ __all__ = [
     "episode_mask", "walking_steps", "fell", "control_dt", "sample_stride", "sample_mask",
     "forward_speed", "delta_xcom", "cyclic_walking", "lock_hip_torque", "sagittal_torque",
     "flight_fraction", "contact_time",
-    "fitness_terms", "fitness", "xcom_rewards", "xcom_return",
+    "fitness_terms", "fitness", "xcom_rewards", "xcom_return", "xcom_return_per_step",
     "joint_torques", "heel_strikes", "gait_cycles", "cycle_bounds", "per_cycle_sum",
     "ankle_torque_per_cycle", "hip_torque_per_cycle", "xcom_deviation_per_cycle",
     "velocity_deviation_pct", "mean_speed", "table1", "normalised_cycle",
@@ -305,6 +305,16 @@ def xcom_return(td: TensorDictBase, k: float, dt: float | None = None) -> torch.
     (:func:`~b4lc_torch.objectives.emrl.episode_return` of :func:`xcom_rewards`)."""
     r, valid = xcom_rewards(td, k, dt=dt)
     return episode_return(r, valid, dim=1)
+
+
+def xcom_return_per_step(td: TensorDictBase, k: float, dt: float | None = None) -> torch.Tensor:
+    """Eq. (11) counted per walking step rather than per 25 ms sample, beyond the paper: the mean
+    reward ``r(t)`` over the valid samples times the episode's walking steps ``[B]``. The same
+    30 steps earn the same return in a faster gait (Eq. (11)'s sum over time pays a slow one
+    more), and a fall still loses the steps it did not walk."""
+    r, valid = xcom_rewards(td, k, dt=dt)
+    mean = episode_return(r, valid, dim=1) / valid.sum(1).clamp_min(1)
+    return mean * walking_steps(td).to(mean.dtype)
 
 
 # -- gait cycles and Table I -----------------------------------------------------------------------

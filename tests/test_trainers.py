@@ -242,6 +242,18 @@ def test_emrl_clearance_output_is_the_third_and_needs_the_placement(tmp_path):
         make_trainer(make_cfg(tmp_path / "bad", *EMRL_TINY, "trainer.clearance_scale=0.02"))
 
 
+def test_emrl_return_per_step_setting(tmp_path):
+    """trainer.return_per=step scores the explorations by xcom_return_per_step; another value is
+    a one-line error naming the setting."""
+    from b4lc_torch import fitness as F
+
+    trainer = make_trainer(make_cfg(tmp_path / "run", *EMRL_TINY, "trainer.return_per=step", "compile=false"))
+    assert trainer.settings.return_per == "step" and trainer.problem._metrics[3] is F.xcom_return_per_step
+    trainer.problem.close()
+    with pytest.raises(ConfigError, match="trainer.return_per"):
+        make_trainer(make_cfg(tmp_path / "bad", *EMRL_TINY, "trainer.return_per=steps"))
+
+
 def test_load_cfv_checkpoint_errors(emrl_run, pso_run, tmp_path):
     def one_line(excinfo):
         msg = str(excinfo.value)

@@ -67,7 +67,7 @@ __all__ = ["EMRL_KEYS", "EMRLSettings", "ReflexProblem", "EMRLTrainer", "CFVSlot
            "load_cfv_checkpoint", "resolve_base_controller", "run_emrl"]
 
 EMRL_KEYS = ("name", "episodes", "K", "num_best", "explore_scale", "decay", "min_scale",
-             "max_episodes", "memory_updates", "reward_gain", "rbf", "output_scale", "max_torque",
+             "max_episodes", "memory_updates", "reward_gain", "return_per", "rbf", "output_scale", "max_torque",
              "init_std", "max_height", "steps", "time_limit", "base_controller", "eval_every",
              "eval_episodes", "plot_group", "num_threads", "converge_tol", "converge_patience",
              "common_terrain", "relative_to", "workers", "backend", "terrains", "density",
@@ -76,6 +76,7 @@ EMRL_MUTABLE = ("episodes", "eval_every", "eval_episodes", "plot_group", "num_th
                 "converge_tol", "converge_patience", "workers", "backend")
 #: ``trainer.relative_to``: the reference of a common-terrain return.
 RELATIVE_TO = ("mean_policy", "explorations")
+RETURN_PER = ("time", "step")  # Eq. (11) summed over 25 ms samples | per walking step (xcom_return_per_step)
 RBF_KEYS = ("centers_per_dim", "low", "high", "width_factor")
 EPISODE_COLUMNS = ("update", "episode", "k", "return", "raw_return", "walking_steps", "fell",
                    "episode_steps", "episode_seconds", "explore_scale", "theta_norm", "update_delta_inf",
@@ -136,6 +137,7 @@ class EMRLSettings:
     max_placement: float | None = None
     clearance_scale: float | None = None
     max_clearance: float | None = None
+    return_per: str = "time"
 
     @property
     def n_outputs(self) -> int:
@@ -163,7 +165,7 @@ class EMRLSettings:
         optional = ("max_episodes", "memory_updates", "plot_group", "num_threads", "max_torque",
                     "converge_tol", "converge_patience", "common_terrain", "relative_to", "workers",
                     "backend", "terrains", "density", "placement_scale", "max_placement", "clearance_scale",
-                    "max_clearance")
+                    "max_clearance", "return_per")
         if not isinstance(t.get("common_terrain", False), bool):
             raise ConfigError(f"trainer.common_terrain: must be true or false, got {t['common_terrain']!r}")
         relative_to = t.get("relative_to") or "mean_policy"
@@ -197,6 +199,7 @@ class EMRLSettings:
         return cls(
             placement_scale=placement_scale, max_placement=max_placement,
             clearance_scale=clearance_scale, max_clearance=max_clearance,
+            return_per=check_choice(t, "return_per", RETURN_PER) if t.get("return_per") is not None else "time",
             episodes=episodes, K=K, num_best=num_best,
             explore_scale=check_float(t, "explore_scale", gt=0.0),
             decay=check_float(t, "decay", gt=0.0, le=1.0), min_scale=check_float(t, "min_scale", gt=0.0),
@@ -262,10 +265,11 @@ class ReflexProblem:
     def __init__(self, controller_config: dict, slot: CFVSlot, *, steps: int, time_limit: float,
                  max_height: float, reward_gain: float, num_threads: int | None = None,
                  compile: bool = False, workers: int = 1, density: float = terrain.DENSITY,
-                 backend: str = "local", ray_address: str | None = None):
-        from b4lc_torch.fitness import FITNESS_KEYS, episode_mask, fell, walking_steps, xcom_return
+                 backend: str = "local", ray_address: str | None = None, return_per: str = "time"):
+        from b4lc_torch import fitness as F
 
-        self._metrics, self._keys = (episode_mask, fell, walking_steps, xcom_return), FITNESS_KEYS
+        returns = {"time": F.xcom_return, "step": F.xcom_return_per_step}[return_per]
+        self._metrics, self._keys = (F.episode_mask, F.fell, F.walking_steps, returns), F.FITNESS_KEYS
         self.slot = slot
         self.dt = float(controller_config["control_timestep"])
         self.steps, self.time_limit, self.max_height, self.density = steps, time_limit, max_height, density
@@ -273,7 +277,8 @@ class ReflexProblem:
         self.workers = make_workers(functools.partial(
             ReflexProblem, controller_config, slot, steps=steps, time_limit=time_limit,
             max_height=max_height, reward_gain=reward_gain, density=density,
-            num_threads=num_threads or default_threads(workers, backend), compile=compile),
+            num_threads=num_threads or default_threads(workers, backend), compile=compile,
+            return_per=return_per),
             workers, backend, ray_address, setting="trainer.workers")
         if self.workers is None:
             self.policy = B4LC(controller_config, cfv=slot, compile=compile)
@@ -349,7 +354,7 @@ class EMRLTrainer:
                                      max_height=s.max_height, density=s.density, reward_gain=s.reward_gain,
                                      num_threads=s.num_threads, compile=self.run["compile"],
                                      workers=s.workers, backend=s.backend,
-                                     ray_address=self.run["ray"]["address"])
+                                     ray_address=self.run["ray"]["address"], return_per=s.return_per)
         history = None
         if ck is not None:
             self.loss.load_state_dict(ck["loss"])

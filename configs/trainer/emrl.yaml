@@ -17,6 +17,8 @@ max_episodes: null         # cap of the episode memory (null: keep all; lowest r
 memory_updates: 4          # sigma's window: best episodes of the last N updates only (null: of all, Eq. (13));
                            #   with noisy returns the all-time best are lucky ones that freeze theta
 reward_gain: 3.0           # k of Eq. (14): r = exp(-k |dXcom|), 1/m (the paper gives no value)
+return_per: time           # time: Eq. (11), the sum of r over the 25 ms samples | step: beyond the paper,
+                           #   the mean r times the walking steps (a faster gait is not paid less)
 rbf:                       # RBF grid over s = [x1 CoM-foot (m), x2 CoM velocity (m/s), x3 stance progress]
   centers_per_dim: [2, 5, 2]  # 20 features: 5 along the speed, whose error CFV corrects
   low: [-0.3, 0.0, 0.0]
