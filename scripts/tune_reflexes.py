@@ -43,7 +43,7 @@ from b4lc_torch import evaluation as E  # noqa: E402
 from b4lc_torch.control import B4LC, load_config  # noqa: E402
 from b4lc_torch.control.controller import OPTIONAL_KEYS  # noqa: E402
 from b4lc_torch.control.presets import make_cfv, write_preset  # noqa: E402
-from b4lc_torch.fitness import episode_mask, fell, flight_fraction, mean_speed, walking_steps  # noqa: E402
+from b4lc_torch.fitness import episode_mask, fell, flight_fraction, mean_speed, table1, walking_steps  # noqa: E402
 from b4lc_torch.optim import ParticleSwarm, make_inertia  # noqa: E402
 
 GAINS = [
@@ -124,8 +124,9 @@ TABLE1_FALLBACK = 2.0  # an episode without a Table I value (no cyclic walking) 
 
 
 def table1_columns(td) -> torch.Tensor:
-    """``[B, 4]`` Table I columns (:data:`~b4lc_torch.evaluation.TABLE1_KEYS`) of each episode."""
-    metrics = E.episode_metrics(td)
+    """``[B, 4]`` Table I columns (:data:`~b4lc_torch.evaluation.TABLE1_KEYS`) of each episode, as
+    ``evaluate.py`` measures them (torques clipped to the actuator limits)."""
+    metrics = table1(td, limits=E.actuator_limits())
     return torch.stack([metrics[k].double() for k in E.TABLE1_KEYS], -1)
 
 

@@ -155,8 +155,8 @@ class B4LC(TensorDictModuleBase):
         zero = out.new_zeros(out.shape[0], 1)
         if out.dim() == 2:
             return out, zero, zero
-        swing = [(lead * out[..., j]).sum(-1, keepdim=True) * cyclic for j in range(1, out.shape[-1])]
-        return out[..., 0], swing[0], swing[1] if len(swing) > 1 else zero
+        swing = (lead[..., None] * out[..., 1:]).sum(1) * cyclic  # [B, outputs - 1]
+        return out[..., 0], swing[:, :1], swing[:, 1:2] if out.shape[-1] > 2 else zero
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         if td.get(("b4lc", "mode"), None) is None:

@@ -76,7 +76,9 @@ EMRL_MUTABLE = ("episodes", "eval_every", "eval_episodes", "plot_group", "num_th
                 "converge_tol", "converge_patience", "workers", "backend")
 #: ``trainer.relative_to``: the reference of a common-terrain return.
 RELATIVE_TO = ("mean_policy", "explorations")
-RETURN_PER = ("time", "step")  # Eq. (11) summed over 25 ms samples | per walking step (xcom_return_per_step)
+#: ``trainer.return_per``: the fitness function of an episode's return, Eq. (11) summed over the 25 ms
+#: samples (time) or per walking step (step, beyond the paper).
+RETURN_PER = {"time": "xcom_return", "step": "xcom_return_per_step"}
 RBF_KEYS = ("centers_per_dim", "low", "high", "width_factor")
 EPISODE_COLUMNS = ("update", "episode", "k", "return", "raw_return", "walking_steps", "fell",
                    "episode_steps", "episode_seconds", "explore_scale", "theta_norm", "update_delta_inf",
@@ -199,7 +201,7 @@ class EMRLSettings:
         return cls(
             placement_scale=placement_scale, max_placement=max_placement,
             clearance_scale=clearance_scale, max_clearance=max_clearance,
-            return_per=check_choice(t, "return_per", RETURN_PER) if t.get("return_per") is not None else "time",
+            return_per=check_choice(t, "return_per", tuple(RETURN_PER)) if t.get("return_per") is not None else "time",
             episodes=episodes, K=K, num_best=num_best,
             explore_scale=check_float(t, "explore_scale", gt=0.0),
             decay=check_float(t, "decay", gt=0.0, le=1.0), min_scale=check_float(t, "min_scale", gt=0.0),
@@ -268,7 +270,7 @@ class ReflexProblem:
                  backend: str = "local", ray_address: str | None = None, return_per: str = "time"):
         from b4lc_torch import fitness as F
 
-        returns = {"time": F.xcom_return, "step": F.xcom_return_per_step}[return_per]
+        returns = getattr(F, RETURN_PER[return_per])
         self._metrics, self._keys = (F.episode_mask, F.fell, F.walking_steps, returns), F.FITNESS_KEYS
         self.slot = slot
         self.dt = float(controller_config["control_timestep"])
