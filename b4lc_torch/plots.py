@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["read_csv", "plot_pso", "plot_emrl", "plot_run", "group_returns"]
+__all__ = ["read_csv", "plot_pso", "plot_emrl", "plot_run", "group_returns", "episodes_to_fraction"]
 
 PSO_CSV, EMRL_CSV, EMRL_EVAL_CSV = "pso.csv", "emrl_episodes.csv", "emrl_eval.csv"
 FIG6, FIG7 = "fig6_pso.png", "fig7_emrl.png"
@@ -107,6 +107,16 @@ def group_returns(d: dict[str, np.ndarray], group: int | None = None) -> dict[st
     return {k_: np.array(v) for k_, v in out.items()}
 
 
+def episodes_to_fraction(e: dict[str, np.ndarray], fraction: float = 0.9) -> float:
+    """Episodes done when the mean-policy evaluation (``emrl_eval.csv`` columns ``episodes``,
+    ``return``) first reaches ``fraction`` of its final value (the paper: about 45 episodes to
+    90 %, Fig. 7); NaN without evaluations."""
+    episodes, returns = e.get("episodes"), e.get("return")
+    if episodes is None or not episodes.size:
+        return math.nan
+    return float(episodes[np.argmax(returns >= fraction * returns[-1])])
+
+
 def plot_emrl(csv_path: str | Path, out: str | Path, eval_csv: str | Path | None = None,
               group: int | None = None, title: str = "EM-RL of the CFV reflexes (Fig. 7)") -> Path:
     """Fig. 7 from ``emrl_episodes.csv`` (+ ``emrl_eval.csv`` if given and present); also the
@@ -128,6 +138,9 @@ def plot_emrl(csv_path: str | Path, out: str | Path, eval_csv: str | Path | None
             eval_ax.plot(e["episodes"], e["return"], color="tab:green", linewidth=1.0, marker="x",
                          markersize=4, label="mean policy (evaluation)")
             eval_ax.set_ylabel("mean-policy return R (Eq. 11)", color="tab:green")
+            reached = episodes_to_fraction(e)
+            eval_ax.axvline(reached, color="tab:green", linestyle=":", linewidth=1.0,
+                            label=f"90 % of the final mean-policy return: {reached:.0f} episodes")
     if not g["episodes"].size:
         ax.text(0.5, 0.5, "no episodes logged", ha="center", va="center", transform=ax.transAxes)
     else:

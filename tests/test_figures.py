@@ -1,9 +1,11 @@
 """Figs. 8-10 (``b4lc_torch.plots``) from a synthetic rollout, and ``scripts/figures.py`` end to end."""
+import math
 import os
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import torch
 from tensordict import TensorDict
 
@@ -57,6 +59,13 @@ def test_plot_functions_write_pngs(tmp_path):
     assert _png(plots.plot_gait_cycle_torques({"only": td}, tmp_path / "f8_single.png"))
     assert _png(plots.plot_pelvis_height(td, tmp_path / "f9.png"))
     assert _png(plots.plot_xcom_correction(td, tmp_path / "f10.png"))
+
+
+def test_episodes_to_fraction_is_the_first_evaluation_at_90_percent_of_the_final():
+    e = {"episodes": np.array([0.0, 16, 32, 48, 64]), "return": np.array([5.0, 12, 19, 17, 20])}
+    assert plots.episodes_to_fraction(e) == 32  # 19 >= 0.9 * 20, 12 is not
+    assert plots.episodes_to_fraction(e, fraction=0.5) == 16
+    assert math.isnan(plots.episodes_to_fraction({"episodes": np.empty(0), "return": np.empty(0)}))
 
 
 def test_plots_without_complete_cycle(tmp_path):

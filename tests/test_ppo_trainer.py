@@ -47,7 +47,7 @@ def test_ppo_run_writes_outputs_and_resumes(ppo_run):
     assert [int(r["update"]) for r in batches] == [0, 1]
     assert [int(r["frames"]) for r in batches] == [48, 96]
     assert all(1.0 <= float(r["sigma"]) <= 15.0 for r in batches)
-    assert len(read_rows(run_dir / "ppo_eval.csv")) == 2
+    assert [int(r["update"]) for r in read_rows(run_dir / "ppo_eval.csv")] == [-1, 0, 1]  # the initial CFV first
     episodes = read_rows(run_dir / "ppo_episodes.csv")
     assert episodes and all(float(r["return"]) > 0 and int(float(r["decisions"])) > 0 for r in episodes)
     assert int(batches[-1]["episodes"]) == len(episodes)

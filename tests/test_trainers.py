@@ -154,7 +154,8 @@ def test_emrl_run_writes_outputs(emrl_run):
     assert [(int(r["update"]), int(r["k"])) for r in rows] == [(0, 0), (0, 1), (1, 0), (1, 1)]
     assert all(float(r["return"]) > 0 and float(r["explore_scale"]) > 0 for r in rows)
     assert all(float(r["raw_return"]) == float(r["return"]) for r in rows)  # no common terrain
-    assert len(read_rows(run_dir / "emrl_eval.csv")) == 2
+    evals = read_rows(run_dir / "emrl_eval.csv")
+    assert [(int(r["update"]), int(r["episodes"])) for r in evals] == [(-1, 0), (0, 2), (1, 4)]  # theta_0 first
     assert (run_dir / "fig7_emrl.png").read_bytes()[:4] == b"\x89PNG"
     ck = torch.load(run_dir / "checkpoint.pt")
     assert ck["kind"] == "emrl" and ck["iteration"] == 2
@@ -569,3 +570,14 @@ def test_pso_final_validation_picks_the_best_mean(tmp_path):
     preset = yaml.safe_load(out["preset"].read_text())
     assert preset["motor_patterns"]["params"] == pytest.approx(best.tolist())
     assert out["validation"]["candidate"] == 1
+
+
+def test_mean_policy_evaluation_reuses_its_terrains(emrl_run):
+    """Every mean-policy evaluation runs the same terrains, so the same theta scores the same
+    (also the run's own last evaluation) and Fig. 7's curve follows theta."""
+    _, trainer, _ = emrl_run
+    n, theta = trainer.settings.eval_episodes, trainer.net.theta
+    first = emrl_mod.mean_policy_row(trainer.problem, trainer.seed, n, theta)
+    assert emrl_mod.mean_policy_row(trainer.problem, trainer.seed, n, theta) == first
+    last = read_rows(trainer.run_dir / "emrl_eval.csv")[-1]  # the final theta, logged by the run
+    assert float(last["return"]) == pytest.approx(first["return"])

@@ -16,8 +16,9 @@
 * **learner** -- :class:`~b4lc_torch.objectives.EMRLLoss`: ``explore(K)``, ``add_episodes``,
   ``update()`` (Eq. (12) with the best-sigma importance sampler of Eq. (13)).
 * **logger** -- one CSV row per episode (``emrl_episodes.csv``: return, steps, exploration
-  scale, ...), one per evaluation of the current mean policy (``emrl_eval.csv``, every
-  ``eval_every`` updates, own seed stream, no effect on training), mirrored to a TorchRL logger;
+  scale, ...), one per evaluation of the current mean policy (``emrl_eval.csv``, before the
+  first update and every ``eval_every`` updates, the same terrains each time, own seed stream, no
+  effect on training), mirrored to a TorchRL logger;
   tqdm bar.
 
 Every update ends with an atomic checkpoint (``checkpoint.pt``): the loss state (theta, episode
@@ -327,6 +328,17 @@ class ReflexProblem:
 
 
 # ---------------------------------------------------------------------------- trainer
+def mean_policy_row(problem: ReflexProblem, seed: int, n: int, theta: torch.Tensor) -> dict[str, float]:
+    """A row of the mean-policy evaluation log (``EVAL_COLUMNS`` but ``update`` and ``episodes``):
+    Eq. (11)'s return of the current theta on ``n`` robots, always the same terrains of the run
+    ``seed`` (own seed stream), so that the learning curve follows theta, not the terrains' luck."""
+    res = problem.run(None, episode_seed(seed, 0, n, EVAL_STREAM), n=n)
+    r = res["return"]
+    return {"return": float(r.mean()), "return_min": float(r.min()), "return_max": float(r.max()),
+            "walking_steps": float(res["walking_steps"].float().mean()), "fell": int(res["fell"].sum()),
+            "theta_norm": float(theta.detach().norm())}
+
+
 class EMRLTrainer:
     """EM-RL of the CFV reflexes: ReflexProblem + EMRLLoss + RunLogger (see module docs).
 
@@ -380,6 +392,8 @@ class EMRLTrainer:
         """One update: explore K theta_k, run the K episodes, store them, update theta (Eq. 12),
         log, maybe evaluate the mean policy, checkpoint. Returns a summary."""
         s, u = self.settings, self.updates_done
+        if u == 0 and s.eval_every:
+            self.evaluate(-1)  # theta_0, the start of Fig. 7's mean-policy curve
         t0 = time.perf_counter()
         scale = float(self.loss.explore_scale)
         theta_k = self.loss.explore(s.K)
@@ -439,15 +453,11 @@ class EMRLTrainer:
         return res.apply(lambda x: x.to(torch.float64).mean(1), batch_size=[k])
 
     def evaluate(self, u: int) -> float:
-        """Return of the current mean policy on ``eval_episodes`` robots (own seed stream)."""
+        """Mean-policy return after update ``u`` (-1: theta_0), :func:`mean_policy_row`."""
         s = self.settings
-        res = self.problem.run(None, episode_seed(self.seed, u, s.eval_episodes, EVAL_STREAM), n=s.eval_episodes)
-        r = res["return"]
-        self.logger.log("emrl_eval", {
-            "update": u, "episodes": (u + 1) * s.K, "return": float(r.mean()), "return_min": float(r.min()),
-            "return_max": float(r.max()), "walking_steps": float(res["walking_steps"].float().mean()),
-            "fell": int(res["fell"].sum()), "theta_norm": float(self.net.theta.detach().norm())}, step=u)
-        return float(r.mean())
+        row = mean_policy_row(self.problem, self.seed, s.eval_episodes, self.net.theta)
+        self.logger.log("emrl_eval", {"update": u, "episodes": (u + 1) * s.K, **row}, step=u + 1)
+        return row["return"]
 
     def state_dict(self) -> dict[str, Any]:
         return {"config": self.config_dict(), "iteration": self.updates_done,
@@ -481,15 +491,17 @@ class EMRLTrainer:
         return self.finish()
 
     def finish(self) -> dict[str, Any]:
-        from b4lc_torch.plots import plot_emrl
+        from b4lc_torch.plots import episodes_to_fraction, plot_emrl, read_csv
 
-        fig = plot_emrl(self.logger.path("emrl_episodes"), self.run_dir / "fig7_emrl.png",
-                        self.logger.path("emrl_eval"), self.settings.plot_group)
+        eval_csv = self.logger.path("emrl_eval")
+        fig = plot_emrl(self.logger.path("emrl_episodes"), self.run_dir / "fig7_emrl.png", eval_csv,
+                        self.settings.plot_group)
         mem = self.loss.memory
         best = float(mem["episode_return"].max()) if mem.batch_size[0] else float("nan")
-        log.info("EM-RL done: %d updates%s, best episode return %.4g; learned CFV in %s "
-                 "(load_cfv_checkpoint), %s", self.updates_done, " (converged)" if self.converged() else "",
-                 best, self.checkpoint_path, fig)
+        reached = episodes_to_fraction(read_csv(eval_csv)) if eval_csv.is_file() else float("nan")
+        log.info("EM-RL done: %d updates%s, best episode return %.4g, mean-policy return at 90 %% of its final "
+                 "value after %.0f episodes; learned CFV in %s (load_cfv_checkpoint), %s", self.updates_done,
+                 " (converged)" if self.converged() else "", best, reached, self.checkpoint_path, fig)
         return {"theta": self.net.theta.detach().clone(), "best_return": best, "figure": fig,
                 "checkpoint": self.checkpoint_path, "csv": self.logger.path("emrl_episodes")}
 

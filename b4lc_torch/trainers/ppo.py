@@ -57,10 +57,10 @@ from b4lc_torch.trainers.base import (
 )
 from b4lc_torch.trainers.emrl import (
     EVAL_COLUMNS,
-    EVAL_STREAM,
     TRAIN_STREAM,
     ReflexProblem,
     cfv_task_settings,
+    mean_policy_row,
 )
 
 log = logging.getLogger("b4lc_torch.train")
@@ -260,15 +260,11 @@ class PPOTrainer:
         return out
 
     def evaluate(self, b: int) -> float:
-        """EM-RL return (Eq. (11)) of the mean policy on ``eval_episodes`` robots (own seed stream)."""
-        s = self.settings
-        res = self.problem.run(None, episode_seed(self.seed, b, s.eval_episodes, EVAL_STREAM), n=s.eval_episodes)
-        r = res["return"]
-        self.logger.log("ppo_eval", {
-            "update": b, "episodes": self.episodes_done, "return": float(r.mean()), "return_min": float(r.min()),
-            "return_max": float(r.max()), "walking_steps": float(res["walking_steps"].float().mean()),
-            "fell": int(res["fell"].sum()), "theta_norm": float(self.net.theta.detach().norm())}, step=b)
-        return float(r.mean())
+        """EM-RL return (Eq. (11)) of the mean policy after batch ``b`` (-1: the initial one),
+        :func:`~b4lc_torch.trainers.emrl.mean_policy_row`."""
+        row = mean_policy_row(self.problem, self.seed, self.settings.eval_episodes, self.net.theta)
+        self.logger.log("ppo_eval", {"update": b, "episodes": self.episodes_done, **row}, step=b + 1)
+        return row["return"]
 
     def state_dict(self) -> dict[str, Any]:
         return {"config": {**self.run, "trainer": self.trainer_cfg}, "iteration": self.batches_done,
@@ -288,6 +284,8 @@ class PPOTrainer:
         left = (s.batches - self.batches_done) * s.frames_per_batch
         collector = None
         try:
+            if self.batches_done == 0 and s.eval_every:
+                self.evaluate(-1)  # the initial CFV, the start of the mean-policy curve
             if left > 0:
                 torch.manual_seed(episode_seed(self.seed, self.batches_done, 1, TRAIN_STREAM))
                 collector = Collector(self.make_env(), self.actor, frames_per_batch=s.frames_per_batch,

@@ -41,8 +41,8 @@ steps: 30                  # walking steps that end an episode (or a fall)
 time_limit: 25.0           # s, safety net
 base_controller: hand_tuned # preset name or .yaml path; optimized falls back to hand_tuned (log line) while
                            #   b4lc_torch/presets/optimized.yaml is missing
-eval_every: 10             # evaluate the mean policy every N updates (0: never)
-eval_episodes: 8           # robots per evaluation
+eval_every: 3              # evaluate the mean policy before the first update and every N updates (0: never)
+eval_episodes: 16          # robots per evaluation, the same terrains every time
 plot_group: 8              # Fig. 7: episodes per point (null: one point per update; with K=1 try 10)
 num_threads: null          # env stepping threads (null: all cores, shared out among the workers)
 workers: 2                 # processes the robots are split over (1: this process); 2 on 2 cores:

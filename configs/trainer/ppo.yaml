@@ -34,7 +34,7 @@ density: 1.2               # structures per m² of the training ground
 steps: 30                  # walking steps that end an episode (or a fall)
 time_limit: 25.0           # s, safety net
 base_controller: optimized # falls back to hand_tuned (log line) while b4lc_torch/presets/optimized.yaml is missing
-eval_every: 5              # evaluate the mean policy every N batches (0: never)
+eval_every: 5              # evaluate the mean policy before the first batch and every N batches (0: never)
 eval_episodes: 8           # robots per evaluation
 plot_group: null           # figure: episodes per point (null: one point per batch)
 num_threads: null          # env stepping threads (null: all cores)
