@@ -311,10 +311,12 @@ def xcom_return_per_step(td: TensorDictBase, k: float, dt: float | None = None) 
     """Eq. (11) counted per walking step rather than per 25 ms sample, beyond the paper: the mean
     reward ``r(t)`` over the valid samples times the episode's walking steps ``[B]``. The same
     30 steps earn the same return in a faster gait (Eq. (11)'s sum over time pays a slow one
-    more), and a fall still loses the steps it did not walk."""
+    more), and a fall still loses the steps it did not walk. A fall before the first heel strike
+    counts half a step: the return stays > 0, as Eq. (12)'s weighting by R needs, and below one
+    step's."""
     r, valid = xcom_rewards(td, k, dt=dt)
     mean = episode_return(r, valid, dim=1) / valid.sum(1).clamp_min(1)
-    return mean * walking_steps(td).to(mean.dtype)
+    return mean * walking_steps(td).to(mean.dtype).clamp_min(0.5)
 
 
 # -- gait cycles and Table I -----------------------------------------------------------------------

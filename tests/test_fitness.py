@@ -220,7 +220,7 @@ def test_reward_is_exp_minus_k_abs_xcom_at_samples():
 
 def test_return_per_step_is_the_mean_reward_times_the_walking_steps():
     """Eq. (11) per walking step: a robot that walks its steps in half the time earns the same,
-    where the sum over 25 ms samples (Eq. (11)) pays it half."""
+    where the sum over 25 ms samples (Eq. (11)) pays it half; no step at all earns half a step."""
     td = make_td(B=2, T=520, dt=0.002)                       # 40 samples of 13 rows
     td["b4lc", "delta_xcom"][:] = 0.1
     td["next", "step_count"][:] = 10.0                       # both walk 10 steps ...
@@ -228,6 +228,8 @@ def test_return_per_step_is_the_mean_reward_times_the_walking_steps():
     per_time, per_step = F.xcom_return(td, k=3.0), F.xcom_return_per_step(td, k=3.0)
     assert per_time[1].item() == pytest.approx(per_time[0].item() / 2, rel=1e-6)
     torch.testing.assert_close(per_step, torch.full((2,), 10 * math.exp(-0.3)))
+    td["next", "step_count"][1] = 0.0                        # a fall before the first heel strike
+    assert F.xcom_return_per_step(td, k=3.0)[1].item() == pytest.approx(0.5 * math.exp(-0.3))
 
 
 # -- gait cycles and Table I -----------------------------------------------------------------------

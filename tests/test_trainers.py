@@ -36,7 +36,8 @@ PSO_TINY = ["trainer=pso", "trainer.n_particles=4", f"trainer.time_limit={TINY}"
 EMRL_TINY = ["trainer=emrl", "trainer.K=2", "trainer.episodes=4", f"trainer.time_limit={TINY}",
              "trainer.base_controller=hand_tuned", "trainer.eval_every=1", "trainer.num_best=3",
              "trainer.workers=1", "trainer.terrains=1", "trainer.common_terrain=false",
-             "trainer.memory_updates=null", "trainer.eval_episodes=1", "trainer.placement_scale=null"]
+             "trainer.memory_updates=null", "trainer.eval_episodes=1", "trainer.placement_scale=null",
+             "trainer.clearance_scale=null"]
 
 
 def make_cfg(run_dir: Path, *overrides: str, logger: str = "none"):
@@ -231,7 +232,7 @@ def test_emrl_with_a_placement_output_learns_and_loads_both_outputs(tmp_path):
 def test_emrl_clearance_output_is_the_third_and_needs_the_placement(tmp_path):
     """trainer.clearance_scale adds a third output (swing knee flexion) after the placement's:
     theta holds three blocks with their own scales and clamps; alone it is a one-line error."""
-    tiny = [o for o in EMRL_TINY if not o.startswith("trainer.placement_scale")]
+    tiny = [o for o in EMRL_TINY if not o.startswith(("trainer.placement_scale", "trainer.clearance_scale"))]
     trainer = make_trainer(make_cfg(tmp_path / "run", *tiny, "trainer.placement_scale=0.004",
                                     "trainer.max_placement=0.1", "trainer.clearance_scale=0.02",
                                     "trainer.max_clearance=0.5", "compile=false"))
@@ -240,17 +241,18 @@ def test_emrl_clearance_output_is_the_third_and_needs_the_placement(tmp_path):
     assert net.output_scale == (1.0, 0.004, 0.02) and net.max_torque == (60.0, 0.1, 0.5)
     trainer.problem.close()
     with pytest.raises(ConfigError, match="trainer.clearance_scale: needs trainer.placement_scale"):
-        make_trainer(make_cfg(tmp_path / "bad", *EMRL_TINY, "trainer.clearance_scale=0.02"))
+        make_trainer(make_cfg(tmp_path / "bad", *tiny, "trainer.placement_scale=null", "trainer.clearance_scale=0.02"))
 
 
 def test_emrl_return_per_step_setting(tmp_path):
-    """trainer.return_per=step scores the explorations by xcom_return_per_step; another value is
-    a one-line error naming the setting."""
+    """trainer.return_per=step (the default) scores the explorations by xcom_return_per_step,
+    time by Eq. (11)'s xcom_return; another value is a one-line error naming the setting."""
     from b4lc_torch import fitness as F
 
-    trainer = make_trainer(make_cfg(tmp_path / "run", *EMRL_TINY, "trainer.return_per=step", "compile=false"))
-    assert trainer.settings.return_per == "step" and trainer.problem._metrics[3] is F.xcom_return_per_step
-    trainer.problem.close()
+    for value, returns in (("step", F.xcom_return_per_step), ("time", F.xcom_return)):
+        trainer = make_trainer(make_cfg(tmp_path / value, *EMRL_TINY, f"trainer.return_per={value}", "compile=false"))
+        assert trainer.settings.return_per == value and trainer.problem._metrics[3] is returns
+        trainer.problem.close()
     with pytest.raises(ConfigError, match="trainer.return_per"):
         make_trainer(make_cfg(tmp_path / "bad", *EMRL_TINY, "trainer.return_per=steps"))
 
@@ -399,13 +401,14 @@ def test_default_configs_match_paper(tmp_path, no_simulation):
     # EM-RL defaults: the shipped run (30 steps end an episode, as the paper); the paper's
     # protocol is the documented override set of emrl.yaml's header.
     em = make_trainer(make_cfg(tmp_path / "e", "trainer=emrl")).settings
-    assert (em.episodes, em.K, em.steps, em.max_height, em.memory_updates, em.n_outputs) == (
-        240, 8, 30, 0.07, 4, 2)
+    assert (em.episodes, em.K, em.steps, em.max_height, em.memory_updates, em.n_outputs, em.return_per) == (
+        240, 8, 30, 0.07, 4, 3, "step")
     paper = make_trainer(make_cfg(tmp_path / "e1", "trainer=emrl", "trainer.K=1", "trainer.terrains=1",
                                   "trainer.common_terrain=false", "trainer.memory_updates=null",
-                                  "trainer.max_height=0.04", "trainer.placement_scale=null")).settings
+                                  "trainer.max_height=0.04", "trainer.placement_scale=null",
+                                  "trainer.clearance_scale=null", "trainer.return_per=time")).settings
     assert (paper.K, paper.terrains, paper.common_terrain, paper.memory_updates, paper.max_height,
-            paper.n_outputs) == (1, 1, False, None, 0.04, 1)
+            paper.n_outputs, paper.return_per) == (1, 1, False, None, 0.04, 1, "time")
     with initialize_config_dir(config_dir=str(CONFIGS), version_base=None):
         assert compose("train", overrides=["trainer=emrl"]).run_dir == "outputs/emrl/seed0"
 

@@ -1,10 +1,12 @@
 # EM-RL of the learned CFV reflexes a = theta^T Phi(s) on rough ground (paper Sec. IV, V-B).
-# The shipped reflex (checkpoints/cfv_rough.pt, on the walk `hand_tuned`, 7 cm ground, ankle torque
-# and swing foot placement) is these defaults: .venv/bin/python scripts/train.py trainer=emrl seed=0
-# (README, Rough ground, for what it changes). The paper's ankle-only CFV: trainer.placement_scale=null.
+# The shipped reflex (checkpoints/cfv_rough.pt, on the walk `hand_tuned`, 7 cm ground, ankle torque,
+# swing foot placement and swing knee clearance, the return counted per walking step) is these
+# defaults: .venv/bin/python scripts/train.py trainer=emrl seed=0 (README, Rough ground, for what it
+# changes). The paper's ankle-only CFV and return: trainer.placement_scale=null trainer.clearance_scale=null
+#   trainer.return_per=time.
 # The paper's protocol, for comparison: trainer.K=1 trainer.terrains=1 trainer.common_terrain=false
 #   trainer.memory_updates=null (one episode per update, best sigma of all), and for the paper's
-#   task and reflex trainer.max_height=0.04 trainer.placement_scale=null.
+#   task and reflex trainer.max_height=0.04 with the ankle-only CFV and return above.
 name: emrl
 episodes: 240              # total episodes = explorations (updates = episodes / K); 480 (seed 0) walked fewer
                            #   10 cm test seeds than its own 240-episode checkpoint (docs/experiments.md)
@@ -17,8 +19,8 @@ max_episodes: null         # cap of the episode memory (null: keep all; lowest r
 memory_updates: 4          # sigma's window: best episodes of the last N updates only (null: of all, Eq. (13));
                            #   with noisy returns the all-time best are lucky ones that freeze theta
 reward_gain: 3.0           # k of Eq. (14): r = exp(-k |dXcom|), 1/m (the paper gives no value)
-return_per: time           # time: Eq. (11), the sum of r over the 25 ms samples | step: beyond the paper,
-                           #   the mean r times the walking steps (a faster gait is not paid less)
+return_per: step           # step: beyond the paper, the mean r times the walking steps (a faster gait is
+                           #   not paid less for its 30 steps) | time: Eq. (11), the sum of r over the 25 ms samples
 rbf:                       # RBF grid over s = [x1 CoM-foot (m), x2 CoM velocity (m/s), x3 stance progress]
   centers_per_dim: [2, 5, 2]  # 20 features: 5 along the speed, whose error CFV corrects
   low: [-0.3, 0.0, 0.0]
@@ -30,7 +32,7 @@ placement_scale: 0.004     # beyond the paper: rad per unit of a second output t
                            #   leg's foot-placement angle theta0 (forward > 0), so an exploration of 15 moves
                            #   the step by 0.06 rad; null: the paper's ankle-only CFV
 max_placement: 0.2         # rad clamp of that offset (with max_torque set)
-clearance_scale: null      # beyond the paper: rad per unit of a third output theta_c^T Phi (needs placement_scale),
+clearance_scale: 0.06      # beyond the paper: rad per unit of a third output theta_c^T Phi (needs placement_scale),
                            #   added to the swing knee's flexion target knee.swing_angle (foot clearance);
                            #   null: no third output
 max_clearance: 0.5         # rad clamp of that extra flexion (with max_torque set)
