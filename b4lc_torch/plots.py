@@ -117,10 +117,17 @@ def episodes_to_fraction(e: dict[str, np.ndarray], fraction: float = 0.9) -> flo
     return float(episodes[np.argmax(returns >= fraction * returns[-1])])
 
 
+#: y-axis name of the return, by ``trainer.return_per`` (b4lc_torch.trainers.emrl.RETURN_PER)
+RETURN_LABELS = {"time": "R (Eq. 11)", "step": "R per step (Eq. 11)"}
+
+
 def plot_emrl(csv_path: str | Path, out: str | Path, eval_csv: str | Path | None = None,
-              group: int | None = None, title: str = "EM-RL of the CFV reflexes (Fig. 7)") -> Path:
+              group: int | None = None, title: str = "EM-RL of the CFV reflexes (Fig. 7)",
+              return_per: str = "time") -> Path:
     """Fig. 7 from ``emrl_episodes.csv`` (+ ``emrl_eval.csv`` if given and present); also the
-    learning curve of ``trainer=ppo`` (``ppo_episodes.csv``, ``ppo_eval.csv``, same columns)."""
+    learning curve of ``trainer=ppo`` (``ppo_episodes.csv``, ``ppo_eval.csv``, same columns).
+    ``return_per`` names the return on the axes (``trainer.return_per``)."""
+    label = RETURN_LABELS[return_per]
     d = read_csv(csv_path)
     g = group_returns(d, group)
     fig, ax = _figure()
@@ -132,12 +139,14 @@ def plot_emrl(csv_path: str | Path, out: str | Path, eval_csv: str | Path | None
     if eval_csv is not None and Path(eval_csv).is_file():
         e = read_csv(eval_csv)
         if e.get("episodes") is not None and e["episodes"].size:
-            # Own axis: the evaluation runs other terrains (and, in runs before raw_return was
-            # logged, the explored returns were relative ones, about 1).
-            eval_ax = ax.twinx()
+            # The same axis where the explored returns are Eq. (11)'s too (raw_return logged);
+            # else its own: PPO's episode rewards, or relative returns (about 1) of older runs.
+            raw = d.get("raw_return")
+            if raw is None or not raw.size or not np.isfinite(raw).all():
+                eval_ax = ax.twinx()
+                eval_ax.set_ylabel(f"mean-policy return {label}", color="tab:green")
             eval_ax.plot(e["episodes"], e["return"], color="tab:green", linewidth=1.0, marker="x",
                          markersize=4, label="mean policy (evaluation)")
-            eval_ax.set_ylabel("mean-policy return R (Eq. 11)", color="tab:green")
             reached = episodes_to_fraction(e)
             eval_ax.axvline(reached, color="tab:green", linestyle=":", linewidth=1.0,
                             label=f"90 % of the final mean-policy return: {reached:.0f} episodes")
@@ -150,7 +159,8 @@ def plot_emrl(csv_path: str | Path, out: str | Path, eval_csv: str | Path | None
             lines = (lines[0] + extra[0], lines[1] + extra[1])
         ax.legend(*lines, loc="lower right", fontsize=8)
     ax.set_xlabel("episodes")
-    ax.set_ylabel("explored return R (Eq. 11)")
+    shared = eval_ax is ax and eval_csv is not None and Path(eval_csv).is_file()
+    ax.set_ylabel(f"return {label}" if shared else f"explored return {label}")
     ax.set_title(title)
     ax.grid(alpha=0.3)
     return _save(fig, out)
@@ -163,7 +173,8 @@ def plot_run(run_dir: str | Path, group: int | None = None) -> list[Path]:
     if (run_dir / PSO_CSV).is_file():
         out.append(plot_pso(run_dir / PSO_CSV, run_dir / FIG6))
     if (run_dir / EMRL_CSV).is_file():
-        out.append(plot_emrl(run_dir / EMRL_CSV, run_dir / FIG7, run_dir / EMRL_EVAL_CSV, group))
+        return_per = _run_trainer(run_dir).get("return_per") or "time"
+        out.append(plot_emrl(run_dir / EMRL_CSV, run_dir / FIG7, run_dir / EMRL_EVAL_CSV, group, return_per=return_per))
     if not out:
         raise FileNotFoundError(f"{run_dir} holds neither {PSO_CSV} nor {EMRL_CSV}")
     return out
@@ -391,13 +402,18 @@ def plot_learning_curves(runs: dict[str, str | Path], out: str | Path, group: in
     return _save(fig, Path(out))
 
 
-def _episodes_per_row(run_dir: Path) -> int:
-    """Episodes simulated per row of a run's episode log: ``trainer.terrains`` of an EM-RL run
-    (from the run's ``.hydra/config.yaml``), else 1."""
+def _run_trainer(run_dir: Path) -> dict:
+    """The ``trainer`` settings of a run folder (its ``.hydra/config.yaml``); {} without one."""
     import yaml
 
-    config = run_dir / ".hydra" / "config.yaml"
+    config = Path(run_dir) / ".hydra" / "config.yaml"
     if not config.is_file():
-        return 1
-    trainer = (yaml.safe_load(config.read_text()) or {}).get("trainer") or {}
+        return {}
+    return (yaml.safe_load(config.read_text()) or {}).get("trainer") or {}
+
+
+def _episodes_per_row(run_dir: Path) -> int:
+    """Episodes simulated per row of a run's episode log: ``trainer.terrains`` of an EM-RL run,
+    else 1."""
+    trainer = _run_trainer(run_dir)
     return int(trainer.get("terrains") or 1) if trainer.get("name") == "emrl" else 1

@@ -495,7 +495,7 @@ class EMRLTrainer:
 
         eval_csv = self.logger.path("emrl_eval")
         fig = plot_emrl(self.logger.path("emrl_episodes"), self.run_dir / "fig7_emrl.png", eval_csv,
-                        self.settings.plot_group)
+                        self.settings.plot_group, return_per=self.settings.return_per)
         mem = self.loss.memory
         best = float(mem["episode_return"].max()) if mem.batch_size[0] else float("nan")
         reached = episodes_to_fraction(read_csv(eval_csv)) if eval_csv.is_file() else float("nan")
