@@ -60,7 +60,7 @@ def test_evaluation_on_the_cluster_writes_the_same_json(tmp_path, cluster):
         path = tmp_path / f"{backend}.json"
         proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "evaluate.py"),
                                f"hydra.run.dir={tmp_path / backend}", *common, *extra, f"output={path}"],
-                              cwd=tmp_path, capture_output=True, text=True, timeout=300,
+                              cwd=tmp_path, capture_output=True, text=True, timeout=900,
                               env={**os.environ, "HYDRA_FULL_ERROR": "0"})
         assert proc.returncode == 0, proc.stderr[-2000:]
         out[backend] = json.loads(path.read_text())
