@@ -17,7 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["read_csv", "plot_pso", "plot_emrl", "plot_run", "group_returns", "episodes_to_fraction"]
+__all__ = ["read_csv", "plot_pso", "plot_emrl", "plot_run", "group_returns", "episodes_to_fraction",
+           "mean_policy_summary"]
 
 PSO_CSV, EMRL_CSV, EMRL_EVAL_CSV = "pso.csv", "emrl_episodes.csv", "emrl_eval.csv"
 FIG6, FIG7 = "fig6_pso.png", "fig7_emrl.png"
@@ -117,6 +118,16 @@ def episodes_to_fraction(e: dict[str, np.ndarray], fraction: float = 0.9) -> flo
     return float(episodes[np.argmax(returns >= fraction * returns[-1])])
 
 
+def mean_policy_summary(e: dict[str, np.ndarray]) -> str:
+    """One line on a mean-policy evaluation log: first and final return and
+    :func:`episodes_to_fraction` (what ``train.py`` logs and ``scripts/plot.py`` prints)."""
+    episodes, returns = e.get("episodes"), e.get("return")
+    if episodes is None or not episodes.size:
+        return "no mean-policy evaluation"
+    return (f"mean-policy return {returns[0]:.4g} after {episodes[0]:.0f} episodes, {returns[-1]:.4g} after "
+            f"{episodes[-1]:.0f}; 90 % of the final value first after {episodes_to_fraction(e):.0f} episodes")
+
+
 #: y-axis name of the return, by ``trainer.return_per`` (b4lc_torch.trainers.emrl.RETURN_PER)
 RETURN_LABELS = {"time": "R (Eq. 11)", "step": "R per step (Eq. 11)"}
 
@@ -135,7 +146,7 @@ def plot_emrl(csv_path: str | Path, out: str | Path, eval_csv: str | Path | None
         ax.vlines(g["episodes"], g["min"], g["max"], color="0.6", linewidth=1.0, label="min / max")
         ax.plot(g["episodes"], g["mean"], color="tab:blue", linewidth=1.5, marker="." if g["episodes"].size < 40 else None,
                 label="average return")
-    eval_ax = ax
+    eval_ax, shared = ax, False
     if eval_csv is not None and Path(eval_csv).is_file():
         e = read_csv(eval_csv)
         if e.get("episodes") is not None and e["episodes"].size:
@@ -147,6 +158,7 @@ def plot_emrl(csv_path: str | Path, out: str | Path, eval_csv: str | Path | None
                 eval_ax.set_ylabel(f"mean-policy return {label}", color="tab:green")
             eval_ax.plot(e["episodes"], e["return"], color="tab:green", linewidth=1.0, marker="x",
                          markersize=4, label="mean policy (evaluation)")
+            shared = eval_ax is ax
             reached = episodes_to_fraction(e)
             eval_ax.axvline(reached, color="tab:green", linestyle=":", linewidth=1.0,
                             label=f"90 % of the final mean-policy return: {reached:.0f} episodes")
@@ -159,7 +171,6 @@ def plot_emrl(csv_path: str | Path, out: str | Path, eval_csv: str | Path | None
             lines = (lines[0] + extra[0], lines[1] + extra[1])
         ax.legend(*lines, loc="lower right", fontsize=8)
     ax.set_xlabel("episodes")
-    shared = eval_ax is ax and eval_csv is not None and Path(eval_csv).is_file()
     ax.set_ylabel(f"return {label}" if shared else f"explored return {label}")
     ax.set_title(title)
     ax.grid(alpha=0.3)

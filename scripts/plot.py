@@ -12,7 +12,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from b4lc_torch.plots import EMRL_EVAL_CSV, episodes_to_fraction, plot_learning_curves, plot_run, read_csv  # noqa: E402
+from b4lc_torch.plots import EMRL_EVAL_CSV, mean_policy_summary, plot_learning_curves, plot_run, read_csv  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -35,10 +35,7 @@ def main(argv: list[str] | None = None) -> int:
         print(path)
     for d in args.run_dir:
         if (d / EMRL_EVAL_CSV).is_file():
-            e = read_csv(d / EMRL_EVAL_CSV)
-            print(f"{d}: mean-policy return {e['return'][0]:.4g} after {e['episodes'][0]:.0f} episodes, "
-                  f"{e['return'][-1]:.4g} after {e['episodes'][-1]:.0f}; 90 % of the final value first "
-                  f"after {episodes_to_fraction(e):.0f} episodes")
+            print(f"{d}: {mean_policy_summary(read_csv(d / EMRL_EVAL_CSV))}")
     return 0
 
 

@@ -66,6 +66,8 @@ def test_episodes_to_fraction_is_the_first_evaluation_at_90_percent_of_the_final
     assert plots.episodes_to_fraction(e) == 32  # 19 >= 0.9 * 20, 12 is not
     assert plots.episodes_to_fraction(e, fraction=0.5) == 16
     assert math.isnan(plots.episodes_to_fraction({"episodes": np.empty(0), "return": np.empty(0)}))
+    assert plots.mean_policy_summary(e).endswith("5 after 0 episodes, 20 after 64; 90 % of the final value first after 32 episodes")
+    assert plots.mean_policy_summary({}) == "no mean-policy evaluation"
 
 
 def test_plots_without_complete_cycle(tmp_path):

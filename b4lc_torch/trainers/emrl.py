@@ -491,17 +491,17 @@ class EMRLTrainer:
         return self.finish()
 
     def finish(self) -> dict[str, Any]:
-        from b4lc_torch.plots import episodes_to_fraction, plot_emrl, read_csv
+        from b4lc_torch.plots import mean_policy_summary, plot_emrl, read_csv
 
         eval_csv = self.logger.path("emrl_eval")
         fig = plot_emrl(self.logger.path("emrl_episodes"), self.run_dir / "fig7_emrl.png", eval_csv,
                         self.settings.plot_group, return_per=self.settings.return_per)
         mem = self.loss.memory
         best = float(mem["episode_return"].max()) if mem.batch_size[0] else float("nan")
-        reached = episodes_to_fraction(read_csv(eval_csv)) if eval_csv.is_file() else float("nan")
-        log.info("EM-RL done: %d updates%s, best episode return %.4g, mean-policy return at 90 %% of its final "
-                 "value after %.0f episodes; learned CFV in %s (load_cfv_checkpoint), %s", self.updates_done,
-                 " (converged)" if self.converged() else "", best, reached, self.checkpoint_path, fig)
+        evaluations = mean_policy_summary(read_csv(eval_csv) if eval_csv.is_file() else {})
+        log.info("EM-RL done: %d updates%s, best episode return %.4g, %s; learned CFV in %s (load_cfv_checkpoint), %s",
+                 self.updates_done, " (converged)" if self.converged() else "", best, evaluations,
+                 self.checkpoint_path, fig)
         return {"theta": self.net.theta.detach().clone(), "best_return": best, "figure": fig,
                 "checkpoint": self.checkpoint_path, "csv": self.logger.path("emrl_episodes")}
 
