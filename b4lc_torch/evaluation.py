@@ -125,7 +125,7 @@ def rollout_batch(policy: B4LC, task: str = "walk", num_envs: int = 1, seed: int
                   time_limit: float = 40.0, max_steps: int | None = None,
                   inputs: dict | None = None, keys: Sequence[NestedKey] | None = None,
                   on_step: Callable[[EnvBase, TensorDictBase], None] | None = None,
-                  **env_kwargs) -> TensorDictBase:
+                  progress: str | None = None, **env_kwargs) -> TensorDictBase:
     """One episode of each of ``num_envs`` robots (robot i seeded ``seed + i``), batched: the
     ``[B, T]`` tensordict of ``policy`` then ``env.step``, until every robot is done.
 
@@ -137,12 +137,16 @@ def rollout_batch(policy: B4LC, task: str = "walk", num_envs: int = 1, seed: int
     stacking thousands of steps of every entry costs ~10 % of a PSO iteration. ``on_step(env, td)``
     is called after every step with its row, before the next one (e.g. to push robots through
     ``env.physics[i]`` once their controller reaches a mode, :class:`~b4lc_torch.perturbations.CyclicPush`).
+    ``progress``: a tqdm bar of that name over the robots whose episode has ended (None: none).
     """
+    from tqdm.auto import tqdm
+
     dt = policy.dt
     env = make_env(task, num_envs=int(num_envs), seed=int(seed), control_timestep=dt,
                    time_limit=float(time_limit), **env_kwargs)
     max_steps = math.ceil(time_limit / dt - 1e-9) + 1 if max_steps is None else int(max_steps)
     rows = []
+    bar = tqdm(total=int(num_envs), desc=progress, unit="robot", disable=progress is None, dynamic_ncols=True)
     try:
         with torch.no_grad(), torch_threads(1):
             # One episode per robot and no auto-reset: the zero (standing) controller state is
@@ -155,10 +159,13 @@ def rollout_batch(policy: B4LC, task: str = "walk", num_envs: int = 1, seed: int
                 if on_step is not None:
                     on_step(env, td)
                 rows.append(td if keys is None else td.select(*keys))
-                if bool(td.get(("next", "done")).all()):
+                done = td.get(("next", "done"))
+                bar.update(int(done.sum()) - bar.n)
+                if bool(done.all()):
                     break
                 td = root
     finally:
+        bar.close()
         env.close()
     return torch.stack(rows, dim=1)
 
@@ -166,14 +173,14 @@ def rollout_batch(policy: B4LC, task: str = "walk", num_envs: int = 1, seed: int
 def run_episodes(controller: B4LC | str | Path = "hand_tuned", task: str = "walk", episodes: int = 10,
                  seed: int = 0, steps: int | None = 30, time_limit: float = 40.0,
                  max_height: float | None = None, cfv: str | None = None,
-                 max_steps: int | None = None, **env_kwargs) -> TensorDictBase:
+                 max_steps: int | None = None, progress: str | None = None, **env_kwargs) -> TensorDictBase:
     """Roll out ``episodes`` robots (robot i seeded ``seed + i``) with ``controller`` (a
     :class:`B4LC`, or a preset name / YAML path loaded with ``cfv``) and return the ``[B, T]``
     rollout tensordict of :func:`rollout_batch`.
 
     An episode ends at a fall, at ``steps`` walking steps (``step_limit``; ``None``: no limit)
     or after ``time_limit`` s. ``max_height`` (rough only) is the terrain height; further
-    ``env_kwargs`` go to ``make_env``.
+    ``env_kwargs`` go to ``make_env``; ``progress`` names a bar (:func:`rollout_batch`).
     """
     if not isinstance(controller, B4LC):
         controller = load_controller(controller, cfv=cfv)
@@ -185,7 +192,7 @@ def run_episodes(controller: B4LC | str | Path = "hand_tuned", task: str = "walk
     if steps is not None:
         kwargs["step_limit"] = int(steps)
     return rollout_batch(controller, task, episodes, seed, time_limit=time_limit, max_steps=max_steps,
-                         **kwargs)
+                         progress=progress, **kwargs)
 
 
 class EpisodeProblem:
@@ -194,13 +201,15 @@ class EpisodeProblem:
 
     :meth:`robot_metrics` runs ``n`` robots seeded ``seed`` (:func:`run_episodes` with this
     problem's task, ``steps``, ``time_limit``, ``max_height`` and env kwargs) and returns their
-    :func:`episode_metrics`; controllers are loaded once per (preset, cfv, ablation).
+    :func:`episode_metrics`; controllers are loaded once per (preset, cfv, ablation). ``progress``:
+    a bar per batch (each worker its own) over the robots whose episode has ended.
     """
 
     def __init__(self, task: str = "walk", steps: int | None = 30, time_limit: float = 40.0,
-                 max_height: float | None = None, compile: bool = False, **env_kwargs):
+                 max_height: float | None = None, compile: bool = False, progress: bool = False,
+                 **env_kwargs):
         self.task, self.steps, self.time_limit, self.max_height = task, steps, time_limit, max_height
-        self.compile, self.env_kwargs = compile, env_kwargs
+        self.compile, self.progress, self.env_kwargs = compile, progress, env_kwargs
         self._controllers = {}
 
     def controller(self, name: B4LC | str | Path, cfv: str | None = None, ablate: Sequence[str] = ()) -> B4LC:
@@ -224,6 +233,7 @@ class EpisodeProblem:
         push = None if push_force is None else CyclicPush(push_force, push_time, push_duration)
         td = run_episodes(policy, task=self.task, episodes=n, seed=seed, steps=self.steps,
                           time_limit=self.time_limit, max_height=self.max_height, on_step=push,
+                          progress=f"robots {seed}-{seed + n - 1}" if self.progress else None,
                           **self.env_kwargs)
         out = episode_metrics(td, steps=30 if self.steps is None else self.steps, v_ref=policy.v_ref)
         if push is not None:

@@ -40,7 +40,7 @@ def problem_settings(cfg: DictConfig) -> dict:
         task_kwargs["density"] = cfg.density
     if cfg.task == "slope":
         task_kwargs["slope_deg"] = cfg.slope_deg
-    return dict(task=cfg.task, steps=cfg.steps, time_limit=cfg.time_limit, compile=cfg.compile,
+    return dict(task=cfg.task, steps=cfg.steps, time_limit=cfg.time_limit, compile=cfg.compile, progress=True,
                 max_height=cfg.max_height if cfg.task == "rough" else None, **task_kwargs)
 
 

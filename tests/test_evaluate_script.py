@@ -44,6 +44,7 @@ def test_evaluate_writes_json(tmp_path):
     assert all(is_number_or_null(v) for v in result["summary"].values())
     assert result["summary"]["falls"] == sum(e["fell"] for e in result["episodes"])
     assert "success rate" in proc.stdout and "gait report" in proc.stdout
+    assert "robots 0-1" in proc.stderr and "2/2" in proc.stderr  # the progress bar of the batch
 
 
 def test_unknown_preset_is_a_one_line_error(tmp_path):

@@ -373,6 +373,19 @@ def test_fitness_keys_are_all_the_fitness_reads():
     assert torch.equal(F.xcom_return(full, 3.0), F.xcom_return(kept, 3.0))
 
 
+def test_rollout_progress_bar_counts_the_robots_whose_episode_ended(capsys):
+    """rollout_batch(progress=name) draws a bar of that name that ends at every robot; none without."""
+    from b4lc_torch.control import load_controller
+    from b4lc_torch.evaluation import rollout_batch
+
+    policy = load_controller("hand_tuned")
+    rollout_batch(policy, "walk", 2, 3, time_limit=0.2)
+    assert "robot" not in capsys.readouterr().err
+    rollout_batch(policy, "walk", 2, 3, time_limit=0.2, progress="robots 3-4")
+    err = capsys.readouterr().err
+    assert "robots 3-4" in err and "2/2" in err
+
+
 def test_gait_report_keys_give_the_whole_episode_summary():
     """rollout_batch(keys=FITNESS_KEYS + GAIT_REPORT_KEYS) gives the same per-episode summary and
     gait term as the whole rollout (the PSO's k7 reads only these)."""
