@@ -206,6 +206,35 @@ def test_load_cfv_checkpoint(emrl_run):
     B4LC(load_config("hand_tuned"), cfv=slot)
 
 
+def test_emrl_selection_script_follows_an_output_through_the_update(emrl_run, capsys):
+    """scripts/emrl_selection.py: each explored theta_k's output averaged over the RBF centres, the
+    thirds by it, and per sigma how far the best sigma of each window lie above the window's mean;
+    an output the run's CFV lacks is a one-line error."""
+    import importlib.util
+    import re
+
+    spec = importlib.util.spec_from_file_location("emrl_selection", ROOT / "scripts" / "emrl_selection.py")
+    sel = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(sel)
+    run_dir, trainer, _ = emrl_run
+    value, memory = sel.explored_outputs(load_checkpoint(run_dir / "checkpoint.pt", kind="emrl"), "ankle")
+    theta = trainer.loss.state_dict()["_extra_state"]["memory_theta"]
+    centres = trainer.net.basis.centers[:, None, :].expand(-1, 2, -1)
+    by_hand = [float(trainer.net(centres, t)[:, 0].mean()) for t in theta]
+    assert np.allclose(value, by_hand, atol=1e-6) and list(memory["episode_id"]) == [0, 1, 2, 3]
+    ranked = {"iteration": np.array([0, 0, 1, 1]), "return": np.array([0.0, 1.0, 2.0, 3.0])}
+    # update 0 sees its 2 episodes (best 2: no selection), update 1 all 4 (best 2: 2.5 against 1.5)
+    assert sel.selection_differential(np.arange(4.0), ranked, 2, None) == (0.5, 0.5)
+    assert sel.selection_differential(np.arange(4.0), ranked, 1, 1) == (0.5, 1.0)  # best 1 of each update
+    assert sel.main([str(run_dir), "--output", "ankle", "--sigma", "1", "4"]) == 0
+    out = capsys.readouterr().out
+    assert "4 explorations" in out and "lowest  third" in out
+    assert re.search(r"sigma   4: best of the window minus the window [+-]0\.0000", out)  # all 4: no selection
+    assert sel.main([str(run_dir), "--output", "clearance"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--output clearance" in err[0]
+
+
 def test_emrl_with_a_placement_output_learns_and_loads_both_outputs(tmp_path):
     """trainer.placement_scale adds the swing foot-placement output: theta holds two blocks of
     the RBF features, the checkpoint rebuilds the same two-output network, and the slot fits
