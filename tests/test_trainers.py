@@ -430,14 +430,14 @@ def test_default_configs_match_paper(tmp_path, no_simulation):
     # EM-RL defaults: the shipped run (30 steps end an episode, as the paper); the paper's
     # protocol is the documented override set of emrl.yaml's header.
     em = make_trainer(make_cfg(tmp_path / "e", "trainer=emrl")).settings
-    assert (em.episodes, em.K, em.steps, em.max_height, em.memory_updates, em.n_outputs, em.return_per) == (
-        240, 8, 30, 0.07, 4, 3, "step")
+    assert (em.episodes, em.K, em.num_best, em.steps, em.max_height, em.memory_updates, em.n_outputs,
+            em.return_per) == (240, 8, 20, 30, 0.07, 4, 3, "step")
     paper = make_trainer(make_cfg(tmp_path / "e1", "trainer=emrl", "trainer.K=1", "trainer.terrains=1",
                                   "trainer.common_terrain=false", "trainer.memory_updates=null",
-                                  "trainer.max_height=0.04", "trainer.placement_scale=null",
+                                  "trainer.num_best=10", "trainer.max_height=0.04", "trainer.placement_scale=null",
                                   "trainer.clearance_scale=null", "trainer.return_per=time")).settings
-    assert (paper.K, paper.terrains, paper.common_terrain, paper.memory_updates, paper.max_height,
-            paper.n_outputs, paper.return_per) == (1, 1, False, None, 0.04, 1, "time")
+    assert (paper.K, paper.terrains, paper.common_terrain, paper.memory_updates, paper.num_best,
+            paper.max_height, paper.n_outputs, paper.return_per) == (1, 1, False, None, 10, 0.04, 1, "time")
     with initialize_config_dir(config_dir=str(CONFIGS), version_base=None):
         assert compose("train", overrides=["trainer=emrl"]).run_dir == "outputs/emrl/seed0"
 

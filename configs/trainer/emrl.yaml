@@ -5,13 +5,15 @@
 # changes). The paper's ankle-only CFV and return: trainer.placement_scale=null trainer.clearance_scale=null
 #   trainer.return_per=time.
 # The paper's protocol, for comparison: trainer.K=1 trainer.terrains=1 trainer.common_terrain=false
-#   trainer.memory_updates=null (one episode per update, best sigma of all), and for the paper's
+#   trainer.memory_updates=null trainer.num_best=10 (one episode per update, best sigma of all), and for the paper's
 #   task and reflex trainer.max_height=0.04 with the ankle-only CFV and return above.
 name: emrl
 episodes: 240              # total episodes = explorations (updates = episodes / K); 480 (seed 0) walked fewer
                            #   10 cm test seeds than its own 240-episode checkpoint (docs/experiments.md)
 K: 8                       # exploratory episodes per update, run side by side (K=1: the paper's protocol)
-num_best: 10               # sigma of Eq. (13): best episodes used by the update
+num_best: 20               # sigma of Eq. (13): best episodes used by the update (of the 32 in memory_updates' window);
+                           #   with 10 they are all walking ones, ranked by Eq. (14) alone, which pays less
+                           #   swing clearance; with 20 the falls count (docs/experiments.md)
 explore_scale: 15.0        # std of the parameter-space exploration theta_k = theta + eps (theta in N m)
 decay: 0.99                # exploration scale *= decay after every update
 min_scale: 2.0             # floor of the exploration scale
