@@ -160,7 +160,8 @@ def rollout_batch(policy: B4LC, task: str = "walk", num_envs: int = 1, seed: int
                     on_step(env, td)
                 rows.append(td if keys is None else td.select(*keys))
                 done = td.get(("next", "done"))
-                bar.update(int(done.sum()) - bar.n)
+                if progress is not None:  # no extra reduction per step on the training loops' path
+                    bar.update(int(done.sum()) - bar.n)
                 if bool(done.all()):
                     break
                 td = root

@@ -25,6 +25,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from b4lc_torch.checkpoints import CheckpointError, cfv_from_layout, load_checkpoint  # noqa: E402
+from b4lc_torch.objectives.emrl import EMRLLoss  # noqa: E402
 from b4lc_torch.plots import EMRL_CSV, read_csv  # noqa: E402
 
 OUTPUTS = ("ankle", "placement", "clearance")  # the CFV outputs per leg, in this order
@@ -66,12 +67,13 @@ def by_thirds(value: np.ndarray, fell: np.ndarray, raw: np.ndarray) -> list[str]
 def selection_differential(value: np.ndarray, memory: dict[str, np.ndarray], sigma: int,
                            window: int | None) -> tuple[float, float]:
     """``(mean, fraction > 0)`` over the updates of (mean value of the best ``sigma`` of the
-    window) - (mean value of the window), ranked by the stored return as Eq. (13) does."""
+    window) - (mean value of the window), ranked by the stored return with the loss's own
+    ind(k) of Eq. (13) (:meth:`EMRLLoss._best_indices`)."""
     it, ret = memory["iteration"], memory["return"]
     diffs = []
     for u in np.unique(it):
         idx = np.flatnonzero((it <= u) & ((it > u - window) if window is not None else True))
-        best = idx[np.argsort(-ret[idx], kind="stable")[:sigma]]
+        best = idx[EMRLLoss._best_indices(torch.from_numpy(ret[idx]), sigma).numpy()]
         diffs.append(value[best].mean() - value[idx].mean())
     diffs = np.asarray(diffs)
     return float(diffs.mean()), float((diffs > 0).mean())
