@@ -161,7 +161,9 @@ def rollout_batch(policy: B4LC, task: str = "walk", num_envs: int = 1, seed: int
                 rows.append(td if keys is None else td.select(*keys))
                 done = td.get(("next", "done"))
                 if progress is not None:  # no extra reduction per step on the training loops' path
-                    bar.update(int(done.sum()) - bar.n)
+                    ended = int(done.sum())
+                    if ended > bar.n:  # update(0) would redraw every 0.1 s, flooding a log file
+                        bar.update(ended - bar.n)
                 if bool(done.all()):
                     break
                 td = root

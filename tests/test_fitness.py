@@ -381,9 +381,10 @@ def test_rollout_progress_bar_counts_the_robots_whose_episode_ended(capsys):
     policy = load_controller("hand_tuned")
     rollout_batch(policy, "walk", 2, 3, time_limit=0.2)
     assert "robot" not in capsys.readouterr().err
-    rollout_batch(policy, "walk", 2, 3, time_limit=0.2, progress="robots 3-4")
+    rollout_batch(policy, "walk", 2, 3, time_limit=3.0, progress="robots 3-4")
     err = capsys.readouterr().err
     assert "robots 3-4" in err and "2/2" in err
+    assert err.count("0/2") == 1, "redrawn while no robot ended (floods a log file)"
 
 
 def test_gait_report_keys_give_the_whole_episode_summary():
