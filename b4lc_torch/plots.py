@@ -82,14 +82,16 @@ def plot_pso(csv_path: str | Path, out: str | Path) -> Path:
     return _save(fig, out)
 
 
-def group_returns(d: dict[str, np.ndarray], group: int | None = None) -> dict[str, np.ndarray]:
+def group_returns(d: dict[str, np.ndarray], group: int | None = None,
+                  column: str | None = None) -> dict[str, np.ndarray]:
     """Per group of episodes: ``episodes`` (episodes done at the group's end), ``mean``,
-    ``min``, ``max`` of the returns (``raw_return``, Eq. (11), where the log has it).
+    ``min``, ``max`` of the returns (``raw_return``, Eq. (11), where the log has it), or of
+    another ``column`` of the log (e.g. ``walking_steps``).
     ``group=None``: one group per update (its K episodes); otherwise groups of
     ``ceil(group / K)`` consecutive updates."""
-    upd, ret = d["update"], d["return"]
+    upd, ret = d["update"], d["return" if column is None else column]
     raw = d.get("raw_return")
-    if raw is not None and raw.size and np.isfinite(raw).all():
+    if column is None and raw is not None and raw.size and np.isfinite(raw).all():
         ret = raw  # Eq. (11) itself; "return" may be relative to a common-terrain reference
     if upd.size == 0:
         e = np.empty(0)
@@ -137,18 +139,24 @@ def plot_emrl(csv_path: str | Path, out: str | Path, eval_csv: str | Path | None
               return_per: str = "time") -> Path:
     """Fig. 7 from ``emrl_episodes.csv`` (+ ``emrl_eval.csv`` if given and present); also the
     learning curve of ``trainer=ppo`` (``ppo_episodes.csv``, ``ppo_eval.csv``, same columns).
-    ``return_per`` names the return on the axes (``trainer.return_per``)."""
+    ``return_per`` names the return on the axes (``trainer.return_per``). Where the log has
+    ``walking_steps``, a lower panel shows them (:func:`_plot_walking_steps`)."""
     label = RETURN_LABELS[return_per]
     d = read_csv(csv_path)
     g = group_returns(d, group)
-    fig, ax = _figure()
+    e = read_csv(eval_csv) if eval_csv is not None and Path(eval_csv).is_file() else {}
+    if d.get("walking_steps") is not None and g["episodes"].size:
+        fig, (ax, steps_ax) = _figure_rows(2, height=6.0)
+        _plot_walking_steps(steps_ax, group_returns(d, group, "walking_steps"), e)
+    else:
+        fig, ax = _figure()
+        steps_ax = ax
     if g["episodes"].size:
         ax.vlines(g["episodes"], g["min"], g["max"], color="0.6", linewidth=1.0, label="min / max")
         ax.plot(g["episodes"], g["mean"], color="tab:blue", linewidth=1.5, marker="." if g["episodes"].size < 40 else None,
                 label="average return")
     eval_ax, shared = ax, False
-    if eval_csv is not None and Path(eval_csv).is_file():
-        e = read_csv(eval_csv)
+    if e:
         if e.get("episodes") is not None and e["episodes"].size:
             # The same axis where the explored returns are Eq. (11)'s too (raw_return logged);
             # else its own: PPO's episode rewards, or relative returns (about 1) of older runs.
@@ -170,11 +178,25 @@ def plot_emrl(csv_path: str | Path, out: str | Path, eval_csv: str | Path | None
             extra = eval_ax.get_legend_handles_labels()
             lines = (lines[0] + extra[0], lines[1] + extra[1])
         ax.legend(*lines, loc="lower right", fontsize=8)
-    ax.set_xlabel("episodes")
+    steps_ax.set_xlabel("episodes")
     ax.set_ylabel(f"return {label}" if shared else f"explored return {label}")
     ax.set_title(title)
     ax.grid(alpha=0.3)
     return _save(fig, out)
+
+
+def _plot_walking_steps(ax, g: dict[str, np.ndarray], e: dict[str, np.ndarray]) -> None:
+    """Fig. 7's lower panel: walking steps per episode (a fall ends an episode early), explored
+    (per group, ``g`` of :func:`group_returns`) and of the mean policy (``e``, its evaluations),
+    which Eq. (14)'s return mixes with ΔXcom."""
+    ax.plot(g["episodes"], g["mean"], color="tab:blue", linewidth=1.5, marker="." if g["episodes"].size < 40 else None,
+            label="explored, average")
+    if e.get("walking_steps") is not None and e["walking_steps"].size:
+        ax.plot(e["episodes"], e["walking_steps"], color="tab:green", linewidth=1.0, marker="x", markersize=4,
+                label="mean policy (evaluation)")
+    ax.set_ylabel("walking steps per episode")
+    ax.legend(loc="lower right", fontsize=8)
+    ax.grid(alpha=0.3)
 
 
 def plot_run(run_dir: str | Path, group: int | None = None) -> list[Path]:

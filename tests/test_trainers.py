@@ -385,6 +385,34 @@ def test_fig7_groups_raw_returns_where_logged():
     np.testing.assert_allclose(group_returns(d)["mean"], [1.0, 1.0])
 
 
+def test_fig7_has_a_walking_steps_panel_where_logged(tmp_path):
+    """Fig. 7 adds a panel of walking steps per episode (explored, grouped, and the mean policy's)
+    when the episode log has them: Eq. (14)'s return alone mixes falls with ΔXcom."""
+    import struct
+
+    from b4lc_torch.plots import group_returns, plot_emrl
+
+    def write(path, rows):
+        with open(path, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+
+    episodes = [{"update": u, "return": 10.0 + u, "walking_steps": 20 + 2 * u} for u in (0, 0, 1, 1)]
+    np.testing.assert_allclose(group_returns({k: np.array([r[k] for r in episodes], float) for k in episodes[0]},
+                                             column="walking_steps")["mean"], [20.0, 22.0])
+    write(tmp_path / "e.csv", episodes)
+    write(tmp_path / "v.csv", [{"episodes": n, "return": 10.0 + n, "walking_steps": 25.0 + n} for n in (0, 2, 4)])
+    write(tmp_path / "old.csv", [{k: v for k, v in r.items() if k != "walking_steps"} for r in episodes])
+
+    def height(png):
+        return struct.unpack(">I", png.read_bytes()[20:24])[0]  # the PNG's IHDR height
+
+    two = plot_emrl(tmp_path / "e.csv", tmp_path / "two.png", tmp_path / "v.csv")
+    one = plot_emrl(tmp_path / "old.csv", tmp_path / "one.png", tmp_path / "v.csv")
+    assert height(two) > 1.3 * height(one)
+
+
 def test_plot_script_redraws(pso_run, emrl_run):
     sys.path.insert(0, str(ROOT / "scripts"))
     try:
