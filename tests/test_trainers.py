@@ -459,7 +459,7 @@ def test_default_configs_match_paper(tmp_path, no_simulation):
     # protocol is the documented override set of emrl.yaml's header.
     em = make_trainer(make_cfg(tmp_path / "e", "trainer=emrl")).settings
     assert (em.episodes, em.K, em.num_best, em.steps, em.max_height, em.memory_updates, em.n_outputs,
-            em.return_per) == (240, 8, 20, 30, 0.07, 4, 3, "step")
+            em.return_per) == (240, 8, 20, 30, 0.09, 4, 3, "step")
     paper = make_trainer(make_cfg(tmp_path / "e1", "trainer=emrl", "trainer.K=1", "trainer.terrains=1",
                                   "trainer.common_terrain=false", "trainer.memory_updates=null",
                                   "trainer.num_best=10", "trainer.max_height=0.04", "trainer.placement_scale=null",

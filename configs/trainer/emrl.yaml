@@ -1,5 +1,5 @@
 # EM-RL of the learned CFV reflexes a = theta^T Phi(s) on rough ground (paper Sec. IV, V-B).
-# The shipped reflex (checkpoints/cfv_rough.pt, on the walk `hand_tuned`, 7 cm ground, ankle torque,
+# The shipped reflex (checkpoints/cfv_rough.pt, on the walk `hand_tuned`, 9 cm ground, ankle torque,
 # swing foot placement and swing knee clearance, the return counted per walking step) is these
 # defaults: .venv/bin/python scripts/train.py trainer=emrl seed=0 (README, Rough ground, for what it
 # changes). The paper's ankle-only CFV and return: trainer.placement_scale=null trainer.clearance_scale=null
@@ -39,7 +39,9 @@ clearance_scale: 0.06      # beyond the paper: rad per unit of a third output th
                            #   null: no third output
 max_clearance: 0.5         # rad clamp of that extra flexion (with max_torque set)
 init_std: 2.0              # theta_0 ~ N(0, init_std^2) ("initialized randomly", Sec. V-B)
-max_height: 0.07           # m, training ground: hand_tuned with CFV off walks 90 % of 4 cm and 66 % of 7 cm ground
+max_height: 0.09           # m, training ground: hand_tuned with CFV off walks 90 % of 4 cm, 66 % of 7 cm and 43 %
+                           #   of 9 cm ground; learned here the reflex walks more of 7 cm ground too than one
+                           #   learned on 7 cm: on 9 cm more explorations fall, so survival ranks (docs/experiments.md)
 density: 1.2               # structures per m² of the training ground (the rough task's default)
 steps: 30                  # walking steps that end an episode (or a fall)
 time_limit: 25.0           # s, safety net
