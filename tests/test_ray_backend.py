@@ -33,12 +33,14 @@ def cluster():
 
 
 def test_pso_on_the_cluster_logs_the_same_rows(tmp_path, cluster):
-    """Two PSO iterations of 4 particles: 2 Ray actors (one per node) vs this process."""
+    """Two PSO iterations of 4 particles: 2 Ray actors (one per node) vs this process. Eager
+    controllers: each new actor process would compile its own (~30 s on one CPU)."""
     rows, nodes = {}, None
     for backend in ("local", "ray"):
         extra = ["trainer.workers=1"] if backend == "local" else [
             "trainer.workers=2", "trainer.backend=ray", f"ray.address={cluster.address}"]
-        trainer = make_trainer(make_cfg(tmp_path / backend, *PSO_TINY, "trainer.iterations=2", *extra))
+        trainer = make_trainer(make_cfg(tmp_path / backend, *PSO_TINY, "trainer.iterations=2", "compile=false",
+                                        *extra))
         assert trainer.settings.backend == backend
         if backend == "ray":
             assert isinstance(trainer.problem.workers, RayWorkers)
