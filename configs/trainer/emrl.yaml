@@ -1,7 +1,8 @@
 # EM-RL of the learned CFV reflexes a = theta^T Phi(s) on rough ground (paper Sec. IV, V-B).
 # The shipped reflex (checkpoints/cfv_rough.pt, on the walk `hand_tuned`, 9 cm ground, ankle torque,
 # swing foot placement and swing knee clearance, the return counted per walking step) is these
-# defaults: .venv/bin/python scripts/train.py trainer=emrl seed=0 (README, Rough ground, for what it
+# defaults in one process: .venv/bin/python scripts/train.py trainer=emrl seed=0 trainer.workers=1
+#   trainer.num_threads=1 (README, Rough ground, for what it
 # changes). The paper's ankle-only CFV and return: trainer.placement_scale=null trainer.clearance_scale=null
 #   trainer.return_per=time.
 # The paper's protocol, for comparison: trainer.K=1 trainer.terrains=1 trainer.common_terrain=false
