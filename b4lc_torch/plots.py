@@ -153,23 +153,20 @@ def plot_emrl(csv_path: str | Path, out: str | Path, eval_csv: str | Path | None
         steps_ax = ax
     if g["episodes"].size:
         ax.vlines(g["episodes"], g["min"], g["max"], color="0.6", linewidth=1.0, label="min / max")
-        ax.plot(g["episodes"], g["mean"], color="tab:blue", linewidth=1.5, marker="." if g["episodes"].size < 40 else None,
-                label="average return")
+        _plot_explored(ax, g, "average return")
     eval_ax, shared = ax, False
-    if e:
-        if e.get("episodes") is not None and e["episodes"].size:
-            # The same axis where the explored returns are Eq. (11)'s too (raw_return logged);
-            # else its own: PPO's episode rewards, or relative returns (about 1) of older runs.
-            raw = d.get("raw_return")
-            if raw is None or not raw.size or not np.isfinite(raw).all():
-                eval_ax = ax.twinx()
-                eval_ax.set_ylabel(f"mean-policy return {label}", color="tab:green")
-            eval_ax.plot(e["episodes"], e["return"], color="tab:green", linewidth=1.0, marker="x",
-                         markersize=4, label="mean policy (evaluation)")
-            shared = eval_ax is ax
-            reached = episodes_to_fraction(e)
-            eval_ax.axvline(reached, color="tab:green", linestyle=":", linewidth=1.0,
-                            label=f"90 % of the final mean-policy return: {reached:.0f} episodes")
+    if e.get("episodes") is not None and e["episodes"].size:
+        # The same axis where the explored returns are Eq. (11)'s too (raw_return logged);
+        # else its own: PPO's episode rewards, or relative returns (about 1) of older runs.
+        raw = d.get("raw_return")
+        if raw is None or not raw.size or not np.isfinite(raw).all():
+            eval_ax = ax.twinx()
+            eval_ax.set_ylabel(f"mean-policy return {label}", color="tab:green")
+        _plot_mean_policy(eval_ax, e, "return")
+        shared = eval_ax is ax
+        reached = episodes_to_fraction(e)
+        eval_ax.axvline(reached, color="tab:green", linestyle=":", linewidth=1.0,
+                        label=f"90 % of the final mean-policy return: {reached:.0f} episodes")
     if not g["episodes"].size:
         ax.text(0.5, 0.5, "no episodes logged", ha="center", va="center", transform=ax.transAxes)
     else:
@@ -189,14 +186,24 @@ def _plot_walking_steps(ax, g: dict[str, np.ndarray], e: dict[str, np.ndarray]) 
     """Fig. 7's lower panel: walking steps per episode (a fall ends an episode early), explored
     (per group, ``g`` of :func:`group_returns`) and of the mean policy (``e``, its evaluations),
     which Eq. (14)'s return mixes with ΔXcom."""
-    ax.plot(g["episodes"], g["mean"], color="tab:blue", linewidth=1.5, marker="." if g["episodes"].size < 40 else None,
-            label="explored, average")
+    _plot_explored(ax, g, "explored, average")
     if e.get("walking_steps") is not None and e["walking_steps"].size:
-        ax.plot(e["episodes"], e["walking_steps"], color="tab:green", linewidth=1.0, marker="x", markersize=4,
-                label="mean policy (evaluation)")
+        _plot_mean_policy(ax, e, "walking_steps")
     ax.set_ylabel("walking steps per episode")
     ax.legend(loc="lower right", fontsize=8)
     ax.grid(alpha=0.3)
+
+
+def _plot_explored(ax, g: dict[str, np.ndarray], label: str) -> None:
+    """Fig. 7's per-group mean of the explored episodes (``g`` of :func:`group_returns`)."""
+    ax.plot(g["episodes"], g["mean"], color="tab:blue", linewidth=1.5, marker="." if g["episodes"].size < 40 else None,
+            label=label)
+
+
+def _plot_mean_policy(ax, e: dict[str, np.ndarray], column: str) -> None:
+    """Fig. 7's mean-policy evaluations (``e``, the eval log): ``column`` over the episodes."""
+    ax.plot(e["episodes"], e[column], color="tab:green", linewidth=1.0, marker="x", markersize=4,
+            label="mean policy (evaluation)")
 
 
 def plot_run(run_dir: str | Path, group: int | None = None) -> list[Path]:
