@@ -124,8 +124,9 @@ class CFVSlot(nn.Module):
     """Adapter from a :class:`CFVNetwork` to the B4LC ``cfv`` slot.
 
     The slot's signature is ``(state [B, 2, 3], error [B, 1], integral [B, 1]) -> [B, 2]``
-    ankle torques (``[B, 2, 2]`` with a second, foot-placement output); the learned reflex of Eq. (10) uses the per-leg state only (``error`` and
-    ``integral``, the PI baseline's inputs, are ignored).
+    ankle torques (``[B, 2, n]`` with further swing-leg outputs, see ``B4LC._cfv_outputs``); the
+    learned reflex of Eq. (10) uses the per-leg state only (``error`` and ``integral``, the PI
+    baseline's inputs, are ignored).
 
     :attr:`episode_theta` selects the parameters: ``None`` uses the network's own (mean)
     ``theta``; a ``[B, n_params]`` tensor gives robot ``b`` of the batched env its own

@@ -5,7 +5,7 @@
 Reads a finished or interrupted ``trainer=emrl`` run folder: the episode memory of its
 ``checkpoint.pt`` (every explored theta_k, the return the update ranked it by, the update that ran
 it) and the falls and raw returns of ``emrl_episodes.csv``. Each theta_k is summarised by the
-chosen output of Eq. (10) (ankle torque N m, foot placement rad or swing knee clearance rad, after
+chosen output of Eq. (10) (ankle torque N m, foot placement rad, swing knee or thigh clearance rad, after
 its scale and clamp) averaged over the RBF centres, i.e. over the reflex states the grid covers.
 
 It prints, for the thirds of the explorations by that output, how often they fell and their mean
@@ -28,7 +28,7 @@ from b4lc_torch.checkpoints import CheckpointError, cfv_from_layout, load_checkp
 from b4lc_torch.objectives.emrl import EMRLLoss  # noqa: E402
 from b4lc_torch.plots import EMRL_CSV, read_csv  # noqa: E402
 
-OUTPUTS = ("ankle", "placement", "clearance")  # the CFV outputs per leg, in this order
+OUTPUTS = ("ankle", "placement", "clearance", "hip_clearance")  # the CFV outputs per leg, in this order
 
 
 def explored_outputs(ck: dict, output: str) -> tuple[np.ndarray, dict[str, np.ndarray]]:

@@ -563,7 +563,7 @@ def test_initiation_push_and_cfv_only_in_cyclic_walking(pol, batch4):
 
 class _ConstantCFV(torch.nn.Module):
     """A CFV slot with further outputs: ankle torque 0, then ``swing`` per leg (foot-placement
-    offset, and swing knee flexion if given)."""
+    offset, then swing knee and swing thigh flexion if given)."""
 
     def __init__(self, *swing):
         super().__init__()
@@ -593,6 +593,17 @@ def test_cfv_second_output_moves_the_swing_target_forward_in_cyclic_walking(batc
     assert out["b4lc", "torque", "cfv"].abs().max().item() == 0.0
 
 
+def _robot3_left_swing(batch4, key: str, value: float):
+    """``batch4`` with robot 3's left leg in leg swing just after lift-off, and a copy of it that
+    holds ``value`` in the CFV state ``key`` of robot 3."""
+    swinging = batch4.clone()
+    swinging["b4lc", "phase"][3, 0] = LS
+    swinging["b4lc", "phase_time"][3, 0] = swinging["b4lc", "leg_clock"][3, 0] = 0.0
+    held = swinging.clone()
+    held["b4lc", key][3] = value
+    return swinging, held
+
+
 def test_cfv_third_output_flexes_the_swing_knee_in_cyclic_walking(batch4):
     """A third CFV output is held as ``cfv_clear`` in cyclic walking only (robots 2, 3) and adds
     that many rad to the swing knee's flexion target: robot 3's left leg, put into leg swing just
@@ -603,15 +614,31 @@ def test_cfv_third_output_flexes_the_swing_knee_in_cyclic_walking(batch4):
     out = _run(B4LC(cfg, cfv=_ConstantCFV(0.0, 0.1)), td)
     assert out["next", "b4lc", "cfv_clear"][:, 0].tolist() == pytest.approx([0.0, 0.0, 0.1, 0.1])
     assert out["next", "b4lc", "cfv_place"].abs().max().item() == 0.0
-    swinging = batch4.clone()
-    swinging["b4lc", "phase"][3, 0] = LS
-    swinging["b4lc", "phase_time"][3, 0] = swinging["b4lc", "leg_clock"][3, 0] = 0.0
-    held = swinging.clone()
-    held["b4lc", "cfv_clear"][3] = 0.1
+    swinging, held = _robot3_left_swing(batch4, "cfv_clear", 0.1)
     base = B4LC(cfg, cfv=_ConstantCFV(0.0, 0.0))
     knee0, knee1 = (_run(base, x)["b4lc", "torque", "knee"] for x in (swinging, held))
     assert (knee1[3, 0] - knee0[3, 0]).item() > 1.0  # N m towards more flexion
     torch.testing.assert_close(knee1[:3], knee0[:3])
+
+
+def test_cfv_fourth_output_flexes_the_swing_thigh_in_cyclic_walking(batch4):
+    """A fourth CFV output is held as ``cfv_hip`` in cyclic walking only and raises the thigh
+    flexion the swing leg's guidance pulls to: robot 3's left leg, in leg swing just after
+    lift-off, gets a flexing (negative) hip torque of kp_swing per rad beyond its target with
+    1 rad held; the other robots (0 held) and the knee are unchanged."""
+    cfg = load_config("hand_tuned")
+    td = batch4.clone()
+    td["b4lc", "cfv_clock"][:] = 1.0
+    out = _run(B4LC(cfg, cfv=_ConstantCFV(0.0, 0.0, 1.0)), td)
+    assert out["next", "b4lc", "cfv_hip"][:, 0].tolist() == pytest.approx([0.0, 0.0, 1.0, 1.0])
+    assert out["next", "b4lc", "cfv_clear"].abs().max().item() == 0.0
+    swinging, held = _robot3_left_swing(batch4, "cfv_hip", 1.0)
+    base = B4LC(cfg, cfv=_ConstantCFV(0.0, 0.0, 0.0))
+    hip0, hip1 = (_run(base, x)["b4lc", "torque", "foot_placement"][..., 2] for x in (swinging, held))
+    assert (hip1[3, 0] - hip0[3, 0]).item() < -0.2 * cfg["foot_placement"]["kp_swing"]
+    torch.testing.assert_close(hip1[:3], hip0[:3])
+    knee0, knee1 = (_run(base, x)["b4lc", "torque", "knee"] for x in (swinging, held))
+    torch.testing.assert_close(knee1, knee0)
 
 
 def test_compiled_controller_matches_eager(batch4):

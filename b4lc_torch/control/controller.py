@@ -33,6 +33,7 @@ STATE = {
     "cfv_clock": ((1,), torch.float32),
     "cfv_place": ((1,), torch.float32),  # rad, the CFV's swing foot-placement offset (second output)
     "cfv_clear": ((1,), torch.float32),  # rad, the CFV's extra swing knee flexion (third output)
+    "cfv_hip": ((1,), torch.float32),  # rad, the CFV's extra swing thigh flexion (fourth output)
     "ground_pitch": ((1,), torch.float32),  # world pitch of the ground under the feet (< 0 uphill)
 }
 # Time constant (s) of the ground-pitch estimate from the soles lying flat on the ground.
@@ -146,17 +147,19 @@ class B4LC(TensorDictModuleBase):
 
     @staticmethod
     def _cfv_outputs(out: torch.Tensor, lead: torch.Tensor, cyclic: torch.Tensor
-                     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+                     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """The CFV slot's output split into ankle torques ``[B, 2]``, the swing foot-placement
-        offset ``[B, 1]`` (rad, added to ``theta0``) and the swing knee's extra flexion ``[B, 1]``
-        (rad, added to ``knee.swing_angle``): a slot with a second (third) output per leg,
-        ``[B, 2, 2]`` (``[B, 2, 3]``), sets them from the supporting legs' (``lead``) values, in
+        offset ``[B, 1]`` (rad, added to ``theta0``), the swing knee's extra flexion ``[B, 1]``
+        (rad, added to ``knee.swing_angle``) and the swing thigh's extra flexion ``[B, 1]`` (rad,
+        added to ``foot_placement.clearance_angle``): a slot with 2-4 outputs per leg,
+        ``[B, 2, n]``, sets the swing values it has from the supporting legs' (``lead``) values, in
         cyclic walking only; an ankle-only slot (``[B, 2]``, the paper) leaves the swing leg alone."""
-        zero = out.new_zeros(out.shape[0], 1)
+        swing = out.new_zeros(out.shape[0], 3)
         if out.dim() == 2:
-            return out, zero, zero
-        swing = (lead[..., None] * out[..., 1:]).sum(1) * cyclic  # [B, outputs - 1]
-        return out[..., 0], swing[:, :1], swing[:, 1:2] if out.shape[-1] > 2 else zero
+            return out, swing[:, :1], swing[:, 1:2], swing[:, 2:]
+        n = out.shape[-1] - 1
+        swing[:, :n] = (lead[..., None] * out[..., 1:]).sum(1) * cyclic  # [B, outputs - 1]
+        return out[..., 0], swing[:, :1], swing[:, 1:2], swing[:, 2:]
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         if td.get(("b4lc", "mode"), None) is None:
@@ -274,7 +277,8 @@ class B4LC(TensorDictModuleBase):
 
         # -- reflexes (feedback) --------------------------------------------------------------
         # Swing leg: Active Hip Swing, guidance and Lock Hip (sagittal), foot placement (lateral).
-        swing_hip_y, tau_lh = R.swing_hip(ls, hs, tau_ahs, swing_target, thigh, thigh_rate, fp, phase_time)
+        swing_hip_y, tau_lh = R.swing_hip(ls, hs, tau_ahs, swing_target, thigh, thigh_rate, fp, phase_time,
+                                          s["cfv_hip"])
         foot_vel_l = heading(obs["foot_vel"].view(B, 2, 3))[1]
         swing_hip_x = R.lateral_foot_placement(swing, xcom_l[:, None], self.side, vel_l[:, None], feet_l,
                                                foot_vel_l, fp)
@@ -323,22 +327,20 @@ class B4LC(TensorDictModuleBase):
                                s["cfv_integral"])
         cfv_clock = s["cfv_clock"] + dt
         cyclic_now = (mode == M.CYCLIC_WALKING).float()
+        held = ("cfv_hold", "cfv_place", "cfv_clear", "cfv_hip")
         if self.cfv is None:
-            cfv_hold, cfv_place, cfv_clear = (torch.zeros_like(s[k]) for k in ("cfv_hold", "cfv_place", "cfv_clear"))
+            cfv = {k: torch.zeros_like(s[k]) for k in held}
         else:
             due = cfv_clock >= self.cfv_period - 1e-6
-            cfv_hold, cfv_place, cfv_clear = self._cfv_outputs(self.cfv(cfv_state, error, integral), lead,
-                                                               cyclic_now)
-            cfv_hold = torch.where(due, cfv_hold, s["cfv_hold"])
-            cfv_place = torch.where(due, cfv_place, s["cfv_place"])
-            cfv_clear = torch.where(due, cfv_clear, s["cfv_clear"])
+            new = self._cfv_outputs(self.cfv(cfv_state, error, integral), lead, cyclic_now)
+            cfv = {k: torch.where(due, v, s[k]) for k, v in zip(held, new)}
             cfv_clock = torch.where(due, torch.zeros_like(cfv_clock), cfv_clock)
         on_ground = (contact | stance | pr).float() * walking
         ground_share = on_ground / on_ground.sum(-1, keepdim=True).clamp_min(1)
         # CFV regulates the speed of cyclic walking. Walking initiation has its own push: ankle
         # dorsi-flexion moves the centre of pressure behind the CoM so that the body falls forward
         # into the first step (the tibialis anterior burst of human gait initiation).
-        tau_cfv = cfv_hold * ground_share * cyclic_now
+        tau_cfv = cfv["cfv_hold"] * ground_share * cyclic_now
         tau_push = an["initiation_torque"] * ground_share * (mode == M.INITIATION).float()
 
         ankle_y = ankle_y + tau_lp + tau_cfv + tau_push
@@ -355,8 +357,7 @@ class B4LC(TensorDictModuleBase):
                                        c["xcom"]["step_duration"])
 
         new_state = {"mode": mode, "mode_time": mode_time, "phase": phase, "phase_time": phase_time,
-                     "leg_clock": leg_clock, "cfv_integral": integral, "cfv_hold": cfv_hold,
-                     "cfv_clock": cfv_clock, "cfv_place": cfv_place, "cfv_clear": cfv_clear,
+                     "leg_clock": leg_clock, "cfv_integral": integral, "cfv_clock": cfv_clock, **cfv,
                      "ground_pitch": ground}
         ones = torch.ones_like(thigh)
         torques = {"leg_propel": tau_lp, "active_hip_swing": torch.where(ls, tau_ahs, 0 * tau_ahs),

@@ -94,12 +94,14 @@ class PICFV(nn.Module):
 
 def swing_hip(leg_swing: torch.Tensor, heel_strike: torch.Tensor, tau_ahs: torch.Tensor,
               swing_target: torch.Tensor, thigh: torch.Tensor, thigh_rate: torch.Tensor,
-              fp: dict, phase_time: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+              fp: dict, phase_time: torch.Tensor | None = None,
+              clearance: torch.Tensor | float = 0.0) -> tuple[torch.Tensor, torch.Tensor]:
     """Sagittal hip torque of the swing leg ``[B, 2]`` and the Lock Hip part of it.
 
     In leg swing Active Hip Swing (``tau_ahs``) drives the thigh and a soft pull (``kp_swing``,
-    ``kd_swing``) guides it towards the target, flexed at least to ``clearance_angle`` (foot
-    clearance at any speed); in heel strike Lock Hip holds it at the placement target, or, with
+    ``kd_swing``) guides it towards the target, flexed at least to ``clearance_angle`` +
+    ``clearance`` (foot clearance at any speed; ``clearance`` (rad) is the learned CFV's fourth
+    output, thigh flexion over rough ground); in heel strike Lock Hip holds it at the placement target, or, with
     ``retraction`` set, draws the target back by that many rad/s of ``phase_time`` in heel strike
     (late-swing leg retraction: a foot that meets the ground late lands nearer the body).
     """
@@ -108,8 +110,8 @@ def swing_hip(leg_swing: torch.Tensor, heel_strike: torch.Tensor, tau_ahs: torch
         lock_target = swing_target + fp["retraction"] * phase_time
     tau_lh = torch.where(heel_strike, lock_hip(lock_target, thigh, thigh_rate, fp["kp"], fp["kd"]),
                          torch.zeros_like(thigh))
-    clearance = torch.minimum(swing_target, swing_target.new_tensor(-fp["clearance_angle"]))
-    guide = pd(fp["kp_swing"], fp["kd_swing"], clearance - thigh, thigh_rate)
+    flexed = torch.minimum(swing_target, -(fp["clearance_angle"] + torch.as_tensor(clearance)))
+    guide = pd(fp["kp_swing"], fp["kd_swing"], flexed - thigh, thigh_rate)
     hip_y = torch.where(leg_swing, tau_ahs + guide, tau_lh)
     return torch.where(leg_swing | heel_strike, hip_y, torch.zeros_like(thigh)), tau_lh
 

@@ -26,7 +26,9 @@ in ``theta`` (before the optional torque clamp).
 Beyond the paper, ``n_outputs = 2`` adds a second output per leg from the same features:
 B4LC (:mod:`b4lc_torch.control.controller`) adds the stance legs' value to the swing leg's
 foot-placement angle, so that the reflex also acts where the step is placed, not only
-through the ankle's short contact (``trainer.placement_scale`` of ``trainer=emrl``).
+through the ankle's short contact (``trainer.placement_scale`` of ``trainer=emrl``); a third and
+a fourth output add swing knee and swing thigh flexion (foot clearance, ``trainer.clearance_scale``
+and ``trainer.hip_clearance_scale``).
 """
 
 from __future__ import annotations

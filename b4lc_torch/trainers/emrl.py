@@ -72,7 +72,8 @@ EMRL_KEYS = ("name", "episodes", "K", "num_best", "explore_scale", "decay", "min
              "init_std", "max_height", "steps", "time_limit", "base_controller", "eval_every",
              "eval_episodes", "plot_group", "num_threads", "converge_tol", "converge_patience",
              "common_terrain", "relative_to", "workers", "backend", "terrains", "density",
-             "placement_scale", "max_placement", "clearance_scale", "max_clearance")
+             "placement_scale", "max_placement", "clearance_scale", "max_clearance", "hip_clearance_scale",
+             "max_hip_clearance")
 EMRL_MUTABLE = ("episodes", "eval_every", "eval_episodes", "plot_group", "num_threads",
                 "converge_tol", "converge_patience", "workers", "backend")
 #: ``trainer.relative_to``: the reference of a common-terrain return.
@@ -98,6 +99,20 @@ def resolve_base_controller(name: str) -> str | Path:
                  "trainer.export_preset=b4lc_torch/presets/optimized.yaml); falling back to hand_tuned")
         name = "hand_tuned"
     return resolve_preset(name)
+
+
+def _swing_output(t: Mapping[str, Any], scale_key: str, limit_key: str, previous_key: str,
+                  previous: float | None, ordinal: str) -> tuple[float | None, float | None]:
+    """``(scale, clamp)`` of a further CFV output (rad per unit of its ``theta^T Phi``); the outputs
+    are ankle, placement, knee clearance, thigh clearance, in this order, so each needs the one
+    before it. The clamp is read when ``trainer.max_torque`` clamps the outputs."""
+    scale = check_float(t, scale_key, gt=0.0, none_ok=True)
+    if scale is None:
+        return None, None
+    if previous is None:
+        raise ConfigError(f"trainer.{scale_key}: needs trainer.{previous_key} (the {ordinal} output "
+                          "comes after it)")
+    return scale, check_float(t, limit_key, gt=0.0) if t.get("max_torque") is not None else None
 
 
 @dataclass(frozen=True)
@@ -140,20 +155,23 @@ class EMRLSettings:
     max_placement: float | None = None
     clearance_scale: float | None = None
     max_clearance: float | None = None
+    hip_clearance_scale: float | None = None
+    max_hip_clearance: float | None = None
     return_per: str = "time"
 
     @property
     def n_outputs(self) -> int:
         """1: the paper's ankle-only CFV; 2: ankle and swing foot placement; 3: and swing knee
-        flexion (foot clearance)."""
-        return 1 + (self.placement_scale is not None) + (self.clearance_scale is not None)
+        flexion (foot clearance); 4: and swing thigh flexion."""
+        return 1 + sum(v is not None for v in (self.placement_scale, self.clearance_scale, self.hip_clearance_scale))
 
     def network(self, seed: int) -> CFVNetwork:
         """The CFV network these settings describe, ``theta`` drawn with ``seed``."""
-        scale = (self.output_scale, self.placement_scale, self.clearance_scale)[:self.n_outputs]
+        scale = (self.output_scale, self.placement_scale, self.clearance_scale,
+                 self.hip_clearance_scale)[:self.n_outputs]
         limit = None
         if self.max_torque is not None:
-            limit = (self.max_torque, self.max_placement, self.max_clearance)[:self.n_outputs]
+            limit = (self.max_torque, self.max_placement, self.max_clearance, self.max_hip_clearance)[:self.n_outputs]
         return CFVNetwork(RBFBasis(self.centers_per_dim, self.low, self.high, self.width_factor),
                           output_scale=scale, max_torque=limit, init_std=self.init_std, seed=seed,
                           n_outputs=self.n_outputs)
@@ -168,7 +186,7 @@ class EMRLSettings:
         optional = ("max_episodes", "memory_updates", "plot_group", "num_threads", "max_torque",
                     "converge_tol", "converge_patience", "common_terrain", "relative_to", "workers",
                     "backend", "terrains", "density", "placement_scale", "max_placement", "clearance_scale",
-                    "max_clearance", "return_per")
+                    "max_clearance", "hip_clearance_scale", "max_hip_clearance", "return_per")
         if not isinstance(t.get("common_terrain", False), bool):
             raise ConfigError(f"trainer.common_terrain: must be true or false, got {t['common_terrain']!r}")
         relative_to = t.get("relative_to") or "mean_policy"
@@ -191,17 +209,14 @@ class EMRLSettings:
         max_placement = None
         if placement_scale is not None and t.get("max_torque") is not None:
             max_placement = check_float(t, "max_placement", gt=0.0)
-        clearance_scale = check_float(t, "clearance_scale", gt=0.0, none_ok=True)
-        max_clearance = None
-        if clearance_scale is not None:
-            if placement_scale is None:  # the outputs are ankle, placement, clearance, in this order
-                raise ConfigError("trainer.clearance_scale: needs trainer.placement_scale (the third output "
-                                  "follows the placement's)")
-            if t.get("max_torque") is not None:
-                max_clearance = check_float(t, "max_clearance", gt=0.0)
+        clearance_scale, max_clearance = _swing_output(t, "clearance_scale", "max_clearance",
+                                                       "placement_scale", placement_scale, "third")
+        hip_clearance_scale, max_hip_clearance = _swing_output(t, "hip_clearance_scale", "max_hip_clearance",
+                                                               "clearance_scale", clearance_scale, "fourth")
         return cls(
             placement_scale=placement_scale, max_placement=max_placement,
             clearance_scale=clearance_scale, max_clearance=max_clearance,
+            hip_clearance_scale=hip_clearance_scale, max_hip_clearance=max_hip_clearance,
             return_per=check_choice(t, "return_per", tuple(RETURN_PER)) if t.get("return_per") is not None else "time",
             episodes=episodes, K=K, num_best=num_best,
             explore_scale=check_float(t, "explore_scale", gt=0.0),
