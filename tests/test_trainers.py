@@ -276,22 +276,20 @@ def test_emrl_clearance_output_is_the_third_and_needs_the_placement(tmp_path):
 def test_emrl_hip_clearance_output_is_the_fourth_and_needs_the_knee_clearance(tmp_path):
     """trainer.hip_clearance_scale adds a fourth output (swing thigh flexion) after the knee's,
     with its own scale and clamp; without the knee's it is a one-line error."""
-    tiny = [o for o in EMRL_TINY if not o.startswith(("trainer.placement_scale", "trainer.clearance_scale"))]
-    trainer = make_trainer(make_cfg(tmp_path / "run", *tiny, "trainer.placement_scale=0.004",
-                                    "trainer.max_placement=0.1", "trainer.clearance_scale=0.02",
-                                    "trainer.max_clearance=0.5", "trainer.hip_clearance_scale=0.01",
-                                    "trainer.max_hip_clearance=0.3", "compile=false"))
-    net = trainer.net
+    from b4lc_torch.trainers.emrl import EMRLSettings
+
+    def settings(*overrides):  # the settings alone: no env is built
+        return EMRLSettings.from_config(make_cfg(tmp_path, *overrides).trainer)
+
+    net = settings("trainer=emrl", "trainer.hip_clearance_scale=0.01", "trainer.max_hip_clearance=0.3").network(0)
     assert net.n_outputs == 4 and net.theta.shape == (4 * net.n_features,)
-    assert net.output_scale == (1.0, 0.004, 0.02, 0.01) and net.max_torque == (60.0, 0.1, 0.5, 0.3)
+    assert net.output_scale == (1.0, 0.004, 0.06, 0.01) and net.max_torque == (60.0, 0.2, 0.5, 0.3)
     with torch.no_grad():
         net.theta[3 * net.n_features:] = 100.0  # 1 rad before the clamp
     out = net(torch.zeros(2, 2, 3))
     assert out[..., 3].flatten().tolist() == pytest.approx([0.3] * 4)
-    trainer.problem.close()
     with pytest.raises(ConfigError, match="trainer.hip_clearance_scale: needs trainer.clearance_scale"):
-        make_trainer(make_cfg(tmp_path / "bad", *tiny, "trainer.placement_scale=0.004", "trainer.max_placement=0.1",
-                              "trainer.clearance_scale=null", "trainer.hip_clearance_scale=0.01"))
+        settings("trainer=emrl", "trainer.clearance_scale=null", "trainer.hip_clearance_scale=0.01")
 
 
 def test_emrl_return_per_step_setting(tmp_path):
