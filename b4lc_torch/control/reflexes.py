@@ -101,9 +101,10 @@ def swing_hip(leg_swing: torch.Tensor, heel_strike: torch.Tensor, tau_ahs: torch
     In leg swing Active Hip Swing (``tau_ahs``) drives the thigh and a soft pull (``kp_swing``,
     ``kd_swing``) guides it towards the target, flexed at least to ``clearance_angle`` +
     ``clearance`` (foot clearance at any speed; ``clearance`` (rad) is the learned CFV's fourth
-    output, thigh flexion over rough ground); in heel strike Lock Hip holds it at the placement target, or, with
-    ``retraction`` set, draws the target back by that many rad/s of ``phase_time`` in heel strike
-    (late-swing leg retraction: a foot that meets the ground late lands nearer the body).
+    output, thigh flexion over rough ground); in heel strike Lock Hip holds it at the placement
+    target, or, with ``retraction`` set, draws the target back by that many rad/s of
+    ``phase_time`` in heel strike (late-swing leg retraction: a foot that meets the ground late
+    lands nearer the body).
     """
     lock_target = swing_target
     if fp.get("retraction") is not None:
