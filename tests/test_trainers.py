@@ -275,7 +275,7 @@ def test_emrl_clearance_output_is_the_third_and_needs_the_placement(tmp_path):
 
 def test_emrl_hip_clearance_output_is_the_fourth_and_needs_the_knee_clearance(tmp_path):
     """trainer.hip_clearance_scale adds a fourth output (swing thigh flexion) after the knee's,
-    with its own scale and clamp; without the knee's it is a one-line error."""
+    with its own scale and clamp; without the knee's, or without its clamp, it is a one-line error."""
     from b4lc_torch.trainers.emrl import EMRLSettings
 
     def settings(*overrides):  # the settings alone: no env is built
@@ -290,6 +290,8 @@ def test_emrl_hip_clearance_output_is_the_fourth_and_needs_the_knee_clearance(tm
     assert out[..., 3].flatten().tolist() == pytest.approx([0.3] * 4)
     with pytest.raises(ConfigError, match="trainer.hip_clearance_scale: needs trainer.clearance_scale"):
         settings("trainer=emrl", "trainer.clearance_scale=null", "trainer.hip_clearance_scale=0.01")
+    with pytest.raises(ConfigError, match="trainer.max_hip_clearance: must be a finite number"):
+        settings("trainer=emrl", "trainer.hip_clearance_scale=0.01")  # its clamp is not left to a default
 
 
 def test_emrl_return_per_step_setting(tmp_path):

@@ -41,7 +41,8 @@ clearance_scale: 0.06      # beyond the paper: rad per unit of a third output th
 max_clearance: 0.5         # rad clamp of that extra flexion (with max_torque set)
 hip_clearance_scale: null  # beyond the paper: rad per unit of a fourth output theta_h^T Phi (needs clearance_scale),
                            #   added to the swing thigh's least flexion foot_placement.clearance_angle; null: none
-max_hip_clearance: 0.4     # rad clamp of that extra thigh flexion (with max_torque set)
+max_hip_clearance: null    # rad clamp of that extra thigh flexion, to be set with hip_clearance_scale when max_torque
+                           #   is set (the measured runs: 0.4); null here, so that runs started before it resume
 init_std: 2.0              # theta_0 ~ N(0, init_std^2) ("initialized randomly", Sec. V-B)
 max_height: 0.09           # m, training ground: hand_tuned with CFV off walks 90 % of 4 cm, 66 % of 7 cm and 43 %
                            #   of 9 cm ground; learned here the reflex walks more of 7 cm ground too than one
