@@ -1,6 +1,6 @@
 """Push recovery and slope walking of a B4LC preset: recovery rate per push direction and force.
 
-    python scripts/push_sweep.py --controller hand_tuned --output docs/push_sweep_hand_tuned.json
+    python scripts/push_sweep.py --controller hand_tuned --output docs/evidence/push_sweep_hand_tuned.json
 
 Every cell (direction x force) runs ``--episodes`` robots (seeds seed..seed+E-1) in one batched
 env. Each robot is pushed on the pelvis for ``--duration`` s mid-step: from halfway between heel

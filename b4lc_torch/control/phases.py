@@ -53,7 +53,7 @@ class WalkingPhases(nn.Module):
         "lowering strategy" of human stumble recovery (Eng et al. 1994), after which the other
         leg swings to catch the body. A foot that had to get ahead first would stay stuck on the
         bump with the body pivoting over it, the main cause of falls on rough ground
-        (docs/experiments.md, "Landing rule"). Only a toe scuffing far behind the body does not
+        (docs/experiments/gait_tuning.md, "Landing rule"). Only a toe scuffing far behind the body does not
         end the swing.
     """
 

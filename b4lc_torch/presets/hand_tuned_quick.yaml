@@ -6,7 +6,7 @@
 # with the gait report in the fitness (CFV off, flat ground, 2026-12-17, 21 min):
 #   python scripts/tune_reflexes.py --preset hand_tuned_crouched --particles 24 --seeds 3 --seconds 12
 #     --iterations 40 --seed 7 --cfv off --gait-weight 3 --gains <25 values> --range <25 ranges>
-# (the full command: docs/experiments.md, "A straighter walk"), values rounded to 4 digits. The
+# (the full command: docs/experiments/gait_tuning.md, "A straighter walk"), values rounded to 4 digits. The
 # rest comes from hand_tuned_crouched: late-swing leg retraction (foot_placement.retraction, chosen
 # on 2 cm rough ground, seeds 6000-6059), the swing knee's slope term (knee.c_ground, 5° slopes,
 # seeds 0-7) and the foot-placement cap (foot_placement.max_angle, 200 / 300 N forward pushes,
@@ -56,7 +56,7 @@ foot_placement:              # swing leg: theta = theta0 + c_d d + c_v v (sagitt
   kd: 54.19
   retraction: 10.0           # rad/s the Lock Hip target moves back in heel strike (late-swing leg retraction)
   max_angle: 0.6             # rad, theta at most this: after a forward push the foot still reaches the ground
-                             #   (never reached walking unpushed on flat ground; push recovery, docs/experiments.md)
+                             #   (never reached walking unpushed on flat ground; push recovery, docs/experiments/pushes_and_slopes.md)
   clearance_angle: 0.0       # rad thigh flexion the swing leg reaches at least (0: off)
   kp_swing: 205.1            # soft guidance towards the target while Active Hip Swing drives
   kd_swing: 16.4

@@ -57,7 +57,7 @@ foot_placement:              # swing leg: theta = theta0 + c_d d + c_v v (sagitt
   kd: 54.19
   retraction: 8.103452584723502 # rad/s the Lock Hip target moves back in heel strike (late-swing leg retraction)
   max_angle: 0.6             # rad, theta at most this: after a forward push the foot still reaches the ground
-                             #   (never reached walking unpushed on flat ground; push recovery, docs/experiments.md)
+                             #   (never reached walking unpushed on flat ground; push recovery, docs/experiments/pushes_and_slopes.md)
   clearance_angle: 0.0       # rad thigh flexion the swing leg reaches at least (0: off)
   kp_swing: 147.02732856580965 # soft guidance towards the target while Active Hip Swing drives
   kd_swing: 16.4

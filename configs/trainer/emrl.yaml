@@ -10,11 +10,11 @@
 #   task and reflex trainer.max_height=0.04 with the ankle-only CFV and return above.
 name: emrl
 episodes: 240              # total episodes = explorations (updates = episodes / K); 480 (seed 0) walked fewer
-                           #   10 cm test seeds than its own 240-episode checkpoint (docs/experiments.md)
+                           #   10 cm test seeds than its own 240-episode checkpoint (docs/experiments/emrl_cfv.md)
 K: 8                       # exploratory episodes per update, run side by side (K=1: the paper's protocol)
 num_best: 20               # sigma of Eq. (13): best episodes used by the update (of the 32 in memory_updates' window);
                            #   with 10 they are all walking ones, ranked by Eq. (14) alone, which pays less
-                           #   swing clearance; with 20 the falls count (docs/experiments.md)
+                           #   swing clearance; with 20 the falls count (docs/experiments/emrl_heel_strike.md)
 explore_scale: 15.0        # std of the parameter-space exploration theta_k = theta + eps (theta in N m)
 decay: 0.99                # exploration scale *= decay after every update
 min_scale: 2.0             # floor of the exploration scale
@@ -46,7 +46,7 @@ max_hip_clearance: null    # rad clamp of that extra thigh flexion, to be set wi
 init_std: 2.0              # theta_0 ~ N(0, init_std^2) ("initialized randomly", Sec. V-B)
 max_height: 0.09           # m, training ground: hand_tuned with CFV off walks 90 % of 4 cm, 66 % of 7 cm and 43 %
                            #   of 9 cm ground; learned here the reflex walks more of 7 cm ground too than one
-                           #   learned on 7 cm: on 9 cm more explorations fall, so survival ranks (docs/experiments.md)
+                           #   learned on 7 cm: on 9 cm more explorations fall, so survival ranks (docs/experiments/emrl_heel_strike.md)
 density: 1.2               # structures per m² of the training ground (the rough task's default)
 steps: 30                  # walking steps that end an episode (or a fall)
 time_limit: 25.0           # s, safety net

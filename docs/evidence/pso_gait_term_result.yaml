@@ -8,7 +8,7 @@
 # double support 0.26, stance 0.63, stance knee 0.49 rad, swing knee 1.21 rad, 2026-12-17). The
 # swing foot is held toe up (ankle.swing_foot_pitch -0.21: heel first), the landing gate is late
 # (phases.min_swing 0.26 s) and the stance ankle has per-phase references and a double-support
-# hand-over (docs/experiments.md, "Per-phase stance-ankle references"). Leg Propel off: 30/30 at
+# hand-over (docs/experiments/gait_tuning.md, "Per-phase stance-ankle references"). Leg Propel off: 30/30 at
 # 0.92 m/s (-25 %); Active Hip Swing off: 0/30. Searched from hand_tuned_quick (then named
 # hand_tuned; 21 values, unrounded, 23 min on 2 cores):
 #   python scripts/tune_reflexes.py --preset hand_tuned_quick --particles 24 --seeds 3 --seconds 12
@@ -67,7 +67,7 @@ foot_placement:              # swing leg: theta = theta0 + c_d d + c_v v (sagitt
   kd: 54.19
   retraction: 8.103452584723502 # rad/s the Lock Hip target moves back in heel strike (late-swing leg retraction)
   max_angle: 0.6             # rad, theta at most this: after a forward push the foot still reaches the ground
-                             #   (never reached walking unpushed on flat ground; push recovery, docs/experiments.md)
+                             #   (never reached walking unpushed on flat ground; push recovery, docs/experiments/pushes_and_slopes.md)
   clearance_angle: 0.0       # rad thigh flexion the swing leg reaches at least (0: off)
   kp_swing: 147.02732856580965 # soft guidance towards the target while Active Hip Swing drives
   kd_swing: 16.4

@@ -1,4 +1,4 @@
-# hand_tuned with knee.swing_angle 1.6 (more swing clearance): a fixed change tested on 7 cm ground (docs/experiments.md, "A foot-clearance output on the heel-strike walk")
+# hand_tuned with knee.swing_angle 1.6 and foot_placement.clearance_angle 0.3 (swing knee and thigh clearance): a fixed change tested on 9 cm ground; on flat ground it runs (1.66 m/s, 4 % flight; docs/experiments/rough_ground_clearance.md, "What the falls on 9 cm respond to")
 control_timestep: 0.002
 v_ref: 1.2
 contact_force: 60.0
@@ -15,7 +15,7 @@ posture: {pitch_ref: 0.06474682036337251, kp_pitch: 901.3, kd_pitch: 100.0, kp_r
   kd_roll: 150.0, kp_yaw: 667.0, kd_yaw: 15.7}
 foot_placement: {theta0: 0.20939717338061992, start_theta0: 0.2, ramp_time: 2.0, c_d: -0.0335,
   c_v: 0.23028942005358247, kp: 254.1, kd: 54.19, retraction: 8.103452584723502, max_angle: 0.6,
-  clearance_angle: 0.0, kp_swing: 147.02732856580965, kd_swing: 16.4, lat_offset: 0.0253,
+  clearance_angle: 0.3, kp_swing: 147.02732856580965, kd_swing: 16.4, lat_offset: 0.0253,
   lat_c_v: 0.0, kp_lat: 277.0, kd_lat: 30.7, kp_yaw: 109.4, kd_yaw: 15.0}
 knee: {acceptance_angle: 0.10663631170975427, stance_angle: 0.0142, kp_stance: 275.2388804582544,
   kd_stance: 33.21, propel_angle: 0.5346549269072656, kp_propel: 49.32891374771286,
