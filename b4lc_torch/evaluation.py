@@ -22,7 +22,7 @@ from torchrl.envs import EnvBase
 
 from b4lc_torch import fitness as F
 from b4lc_torch.control.controller import B4LC
-from b4lc_torch.control.presets import load_controller
+from b4lc_torch.control import load_controller
 from b4lc_torch.envs import make_env
 
 __all__ = ["EPISODE_KEYS", "SUMMARY_KEYS", "FALL_KEYS", "GAIT_KEYS", "HUMAN_WALK", "WALK_BOUNDS", "TABLE1_KEYS",

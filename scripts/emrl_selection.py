@@ -24,11 +24,12 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from b4lc_torch.checkpoints import CheckpointError, cfv_from_layout, load_checkpoint  # noqa: E402
+from b4lc_torch.checkpoints import CheckpointError, load_checkpoint  # noqa: E402
+from b4lc_torch.control.reflexes.cfv import cfv_from_layout  # noqa: E402
 from b4lc_torch.objectives.emrl import EMRLLoss  # noqa: E402
 from b4lc_torch.plots import EMRL_CSV, read_csv  # noqa: E402
 
-OUTPUTS = ("ankle", "placement", "clearance", "hip_clearance")  # the CFV outputs per leg, in this order
+OUTPUTS = ("ankle", "placement", "clearance")  # the CFV outputs per leg, in this order
 
 
 def explored_outputs(ck: dict, output: str) -> tuple[np.ndarray, dict[str, np.ndarray]]:

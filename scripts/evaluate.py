@@ -66,7 +66,7 @@ def fail(e: Exception):
 
 def evaluate(name: str, cfg: DictConfig, cfv: str | None, ablate=(), workers=None):
     from b4lc_torch.checkpoints import CheckpointError
-    from b4lc_torch.control.presets import load_controller
+    from b4lc_torch.control import load_controller
 
     try:
         push = None

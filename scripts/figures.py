@@ -28,7 +28,7 @@ from b4lc_torch.evaluation import run_episodes  # noqa: E402
 @remove_run_dir_on_error
 def main(cfg: DictConfig) -> None:
     from b4lc_torch import plots
-    from b4lc_torch.control.presets import load_controller
+    from b4lc_torch.control import load_controller
 
     try:
         names = [preset_argument(cfg)]

@@ -28,7 +28,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 from b4lc_torch import evaluation as E  # noqa: E402
 from b4lc_torch import fitness as F  # noqa: E402
 from b4lc_torch.checkpoints import CheckpointError  # noqa: E402
-from b4lc_torch.control.presets import load_controller  # noqa: E402
+from b4lc_torch.control import load_controller  # noqa: E402
 from b4lc_torch.perturbations import DIRECTIONS, TIME_TOL, CyclicPush  # noqa: E402
 from b4lc_torch.plots import plot_push_response  # noqa: E402
 

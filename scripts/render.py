@@ -21,7 +21,7 @@ from b4lc_torch.cli import (  # noqa: E402
 @hydra.main(config_path="../configs", config_name="render", version_base=None)
 @remove_run_dir_on_error
 def main(cfg: DictConfig) -> None:
-    from b4lc_torch.control.presets import load_controller
+    from b4lc_torch.control import load_controller
     from b4lc_torch.render import frame_strip, render_episode, save_video
 
     try:

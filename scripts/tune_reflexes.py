@@ -41,8 +41,8 @@ from tqdm import tqdm
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from b4lc_torch import evaluation as E  # noqa: E402
 from b4lc_torch.control import B4LC, load_config  # noqa: E402
-from b4lc_torch.control.controller import OPTIONAL_KEYS  # noqa: E402
-from b4lc_torch.control.presets import make_cfv, write_preset  # noqa: E402
+from b4lc_torch.control.presets import OPTIONAL_KEYS, write_preset  # noqa: E402
+from b4lc_torch.control.reflexes.cfv import make_cfv  # noqa: E402
 from b4lc_torch.fitness import episode_mask, fell, flight_fraction, mean_speed, table1, walking_steps  # noqa: E402
 from b4lc_torch.optim import ParticleSwarm, make_inertia  # noqa: E402
 

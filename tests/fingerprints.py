@@ -48,7 +48,7 @@ def rollout_digests(td) -> dict:
 
 def fingerprint(name: str) -> dict:
     from b4lc_torch import evaluation as E
-    from b4lc_torch.control.presets import load_controller
+    from b4lc_torch.control import load_controller
 
     preset, cfv, task, seed, robots, seconds, env_kwargs, params = CASES[name]
     policy = load_controller(preset, cfv=cfv)

@@ -563,7 +563,7 @@ def test_initiation_push_and_cfv_only_in_cyclic_walking(pol, batch4):
 
 class _ConstantCFV(torch.nn.Module):
     """A CFV slot with further outputs: ankle torque 0, then ``swing`` per leg (foot-placement
-    offset, then swing knee and swing thigh flexion if given)."""
+    offset, then swing knee flexion if given)."""
 
     def __init__(self, *swing):
         super().__init__()
@@ -621,24 +621,11 @@ def test_cfv_third_output_flexes_the_swing_knee_in_cyclic_walking(batch4):
     torch.testing.assert_close(knee1[:3], knee0[:3])
 
 
-def test_cfv_fourth_output_flexes_the_swing_thigh_in_cyclic_walking(batch4):
-    """A fourth CFV output is held as ``cfv_hip`` in cyclic walking only and raises the thigh
-    flexion the swing leg's guidance pulls to: robot 3's left leg, in leg swing just after
-    lift-off, gets a flexing (negative) hip torque of kp_swing per rad beyond its target with
-    1 rad held; the other robots (0 held) and the knee are unchanged."""
-    cfg = load_config("hand_tuned")
+def test_cfv_slot_with_more_outputs_than_the_controller_holds_is_an_error(batch4):
     td = batch4.clone()
     td["b4lc", "cfv_clock"][:] = 1.0
-    out = _run(B4LC(cfg, cfv=_ConstantCFV(0.0, 0.0, 1.0)), td)
-    assert out["next", "b4lc", "cfv_hip"][:, 0].tolist() == pytest.approx([0.0, 0.0, 1.0, 1.0])
-    assert out["next", "b4lc", "cfv_clear"].abs().max().item() == 0.0
-    swinging, held = _robot3_left_swing(batch4, "cfv_hip", 1.0)
-    base = B4LC(cfg, cfv=_ConstantCFV(0.0, 0.0, 0.0))
-    hip0, hip1 = (_run(base, x)["b4lc", "torque", "foot_placement"][..., 2] for x in (swinging, held))
-    assert (hip1[3, 0] - hip0[3, 0]).item() < -0.2 * cfg["foot_placement"]["kp_swing"]
-    torch.testing.assert_close(hip1[:3], hip0[:3])
-    knee0, knee1 = (_run(base, x)["b4lc", "torque", "knee"] for x in (swinging, held))
-    torch.testing.assert_close(knee1, knee0)
+    with pytest.raises(ValueError, match="4 outputs per leg, at most 3"):
+        _run(B4LC(load_config("hand_tuned"), cfv=_ConstantCFV(0.0, 0.0, 1.0)), td)
 
 
 def test_compiled_controller_matches_eager(batch4):
@@ -651,7 +638,7 @@ def test_compiled_controller_matches_eager(batch4):
 
 
 def test_ground_pitch_from_the_soles_flat_on_the_ground(pol, batch4):
-    from b4lc_torch.control.controller import GROUND_TAU
+    from b4lc_torch.control.sensing import GROUND_TAU
 
     td = batch4.clone()
     q = td["joint_pos"]
@@ -665,22 +652,3 @@ def test_ground_pitch_from_the_soles_flat_on_the_ground(pol, batch4):
     g = out["next", "b4lc", "ground_pitch"][:, 0]
     assert g[:3].tolist() == pytest.approx([-0.1 * DT / GROUND_TAU] * 3, rel=1e-4)
     assert g[3].item() == 0.0
-
-
-def test_ground_options_follow_the_slope_and_are_off_without_their_keys(batch4):
-    td = batch4.clone()
-    td["b4lc", "ground_pitch"] = torch.full((4, 1), -0.1)
-    flat = load_controller("hand_tuned")
-    config = load_config("hand_tuned")
-    config["ankle"]["c_ground"] = 1.0
-    config["foot_placement"]["c_ground"] = 2.0
-    config["posture"]["c_ground"] = 1.5
-    from b4lc_torch.control import B4LC
-    sloped = B4LC(config)
-    a, b = _run(flat, td)["action"], _run(sloped, td)["action"]
-    assert not torch.equal(a[:, [4, 10]], b[:, [4, 10]])   # ankles follow the ground
-    assert not torch.equal(a[:, [2, 8]], b[:, [2, 8]])     # trunk lean and foot placement (hips)
-    # On flat ground (estimate 0, no sole down to update it) the options change nothing.
-    td["b4lc", "ground_pitch"] = torch.zeros(4, 1)
-    td["foot_force"] = torch.zeros(4, 4)
-    assert torch.equal(_run(flat, td)["action"], _run(sloped, td)["action"])

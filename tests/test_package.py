@@ -21,7 +21,8 @@ import sys
 sys.path[:0] = [{site!r}]
 sys.path.append({venv!r})
 import b4lc_torch
-from b4lc_torch.control.presets import PRESET_DIR, load_controller, preset_names
+from b4lc_torch.control import load_controller
+from b4lc_torch.control.presets import PRESET_DIR, preset_names
 assert b4lc_torch.__file__.startswith({site!r}), b4lc_torch.__file__
 assert str(PRESET_DIR).startswith({site!r}), PRESET_DIR
 for name in preset_names():

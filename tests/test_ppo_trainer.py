@@ -9,7 +9,7 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
-from b4lc_torch.checkpoints import load_cfv_checkpoint
+from b4lc_torch.control.reflexes.cfv import load_cfv_checkpoint
 from b4lc_torch.evaluation import run_episodes
 from b4lc_torch.trainers import ConfigError, make_trainer
 

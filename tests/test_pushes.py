@@ -12,7 +12,7 @@ import torch
 
 from b4lc_torch import evaluation as E
 from b4lc_torch import fitness as F
-from b4lc_torch.control.presets import load_controller
+from b4lc_torch.control import load_controller
 from b4lc_torch.perturbations import CyclicPush
 from suites.readings import GRAVITY
 

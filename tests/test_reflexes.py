@@ -77,32 +77,21 @@ def test_knee_targets_per_phase():
     z = torch.zeros(1, 2)
     no = torch.tensor([[False, False]])
     wa, pr = torch.tensor([[True, False]]), torch.tensor([[False, True]])
-    tau = R.knee_reflex(wa, pr, no, no, z, z, torch.full((1, 1), -0.3), z, z, kn)
+    tau = R.knee_reflex(wa, pr, no, no, z, z, z, kn)
     assert tau[0].tolist() == pytest.approx([500 * 0.2, 50 * 0.4])
     # Leg swing: flexed before extend_after, half-way at extend_after + ramp / 2; heel strike: landing angle.
     ls, hs = torch.tensor([[True, True]]), torch.tensor([[False, False]])
     clock = torch.tensor([[0.1, 0.25]])
-    tau = R.knee_reflex(no, no, ls, hs, clock, z, torch.full((1, 1), -0.3), z, z, kn)
+    tau = R.knee_reflex(no, no, ls, hs, clock, z, z, kn)
     assert tau[0].tolist() == pytest.approx([100 * 1.0, 100 * 0.5])
-    tau = R.knee_reflex(no, no, no, torch.tensor([[True, True]]), clock, z, torch.full((1, 1), -0.3), z, z, kn)
+    tau = R.knee_reflex(no, no, no, torch.tensor([[True, True]]), clock, z, z, kn)
     assert tau[0].tolist() == pytest.approx([0.0, 0.0])
-
-
-def test_knee_extends_with_the_thigh_when_extend_thigh_is_set():
-    kn = knee_gains(extend_after=10.0, extend_thigh=0.1)  # time ramp never starts
-    ls, no = torch.tensor([[True, True]]), torch.tensor([[False, False]])
-    thigh = torch.tensor([[0.2, -0.1]])                    # behind the start / half-way to -0.3
-    tau = R.knee_reflex(no, no, ls, no, torch.zeros(1, 2), thigh, torch.full((1, 1), -0.3),
-                        torch.zeros(1, 2), torch.zeros(1, 2), kn)
-    # Half-way the extension gains are half-way too: kp 100 + (200 - 100) / 2.
-    assert tau[0].tolist() == pytest.approx([100 * 1.0, 150 * 0.5])
 
 
 def test_knee_swing_flexion_grows_with_the_incline_either_way():
     kn = knee_gains(c_ground=3.0)
     ls, no = torch.tensor([[True, True]]), torch.tensor([[False, False]])
-    args = (no, no, ls, no, torch.zeros(1, 2), torch.zeros(1, 2), torch.full((1, 1), -0.3),
-            torch.zeros(1, 2), torch.zeros(1, 2), kn)
+    args = (no, no, ls, no, torch.zeros(1, 2), torch.zeros(1, 2), torch.zeros(1, 2), kn)
     # Early swing (before extend_after): kp_swing * (swing_angle + 3 |ground|); flat: swing_angle.
     assert R.knee_reflex(*args)[0].tolist() == pytest.approx([100.0, 100.0])
     up = R.knee_reflex(*args, torch.tensor([[-0.1]]))
@@ -122,11 +111,8 @@ def plain_ankle(**values):
 def test_ankle_swing_foot_pitch_and_stance_compliance():
     an = plain_ankle(kp_swing=80.0, kd_swing=0.0, kp_stance=200.0, kd_stance=10.0, swing_foot_pitch=-0.1)
     pitch, ankle, rate = torch.tensor([[0.1, 0.0]]), torch.tensor([[0.0, 0.2]]), torch.tensor([[0.0, 1.0]])
-    tau = R.ankle_reflex(T, F, F, pitch, torch.zeros(1, 2), ankle, rate, 0.0, an)
+    tau = R.ankle_reflex(T, F, F, pitch, torch.zeros(1, 2), ankle, rate, an)
     assert tau[0].tolist() == pytest.approx([80 * -0.2, -200 * 0.2 - 10 * 1.0])
-    # On a 0.1 rad uphill (ground pitch -0.1) both targets follow the ground.
-    tau = R.ankle_reflex(T, F, F, pitch, torch.zeros(1, 2), ankle, rate, torch.full((1, 1), -0.1), an)
-    assert tau[0].tolist() == pytest.approx([80 * -0.3, 200 * (-0.1 - 0.2) - 10 * 1.0])
     roll = R.foot_roll(torch.tensor([[0.1, 0.0]]), torch.zeros(1, 2), torch.tensor([[0.0, -0.05]]),
                        torch.zeros(1, 2), dict(an, kp_roll=40.0, kd_roll=0.0))
     assert roll[0].tolist() == pytest.approx([-4.0, 2.0])
@@ -139,7 +125,7 @@ def test_stance_ankle_reference_per_walking_phase():
               kp_propel=50.0)
     ankle = torch.tensor([[-0.2, 0.1]])
     no = torch.zeros(1, 2, dtype=torch.bool)
-    args = (torch.zeros(1, 2), torch.zeros(1, 2), ankle, torch.zeros(1, 2), 0.0, an)
+    args = (torch.zeros(1, 2), torch.zeros(1, 2), ankle, torch.zeros(1, 2), an)
     assert R.ankle_reflex(no, no, no, *args)[0].tolist() == pytest.approx([200 * 0.2, 200 * -0.1])
     assert R.ankle_reflex(no, ~no, no, *args)[0].tolist() == pytest.approx([200 * 0.1, 200 * -0.2])
     assert R.ankle_reflex(no, no, ~no, *args)[0].tolist() == pytest.approx([50 * 0.5, 50 * 0.2])
@@ -187,7 +173,8 @@ def test_preset_typos_are_errors_when_the_controller_is_built(edit, message):
 
 
 def test_ablate_zeroes_the_motor_pattern_amplitude_only():
-    from b4lc_torch.control.presets import ABLATIONS, ablate, load_controller
+    from b4lc_torch.control import load_controller
+    from b4lc_torch.control.presets import ABLATIONS, ablate
 
     base = config()
     off = ablate(base, ["leg_propel", "active_hip_swing"])

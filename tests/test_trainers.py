@@ -19,7 +19,8 @@ from tensordict import TensorDict
 from hydra import compose, initialize_config_dir
 
 from b4lc_torch import evaluation
-from b4lc_torch.checkpoints import CheckpointError, CFVSlot, load_cfv_checkpoint, load_checkpoint
+from b4lc_torch.checkpoints import CheckpointError, load_checkpoint
+from b4lc_torch.control.reflexes.cfv import CFVSlot, load_cfv_checkpoint
 from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control.presets import load_config, preset_path
 from b4lc_torch.trainers import ConfigError, make_trainer

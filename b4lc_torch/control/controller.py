@@ -3,12 +3,18 @@
 Locomotion modes stimulate the walking SPGs, which switch the five walking phases of each leg;
 the active phases stimulate the motor patterns (feed-forward) and the reflexes (feedback), whose
 torques add up at the joints. All of it runs on a batch of B robots, one tensor row per robot.
+:meth:`B4LC.control_step` reads as Fig. 1: sensing (:mod:`~b4lc_torch.control.sensing`), the
+SPGs (:mod:`~b4lc_torch.control.spg`), the motor patterns, then the reflexes
+(:mod:`~b4lc_torch.control.reflexes`, one module each) of the hips, knees and ankles, CFV and
+the holds.
 
 The controller's memory travels in the tensordict as recurrent state under ``"b4lc"`` (read at
 the root, written to ``("next", "b4lc", ...)``, primed with zeros by :meth:`B4LC.make_primer`),
 so the module works at any batch size and resets with the env's partial resets.
 """
 from __future__ import annotations
+
+from pathlib import Path
 
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -18,12 +24,14 @@ from torchrl.data import Composite, Unbounded
 from torchrl.envs import TensorDictPrimer
 
 from b4lc_torch.control import modes as M
-from b4lc_torch.control import phases as P
 from b4lc_torch.control import reflexes as R
+from b4lc_torch.control import sensing
 from b4lc_torch.control.motor_patterns import MotorPatterns
+from b4lc_torch.control.presets import ablate, check_preset, load_config
+from b4lc_torch.control.reflexes import cfv as CFV
+from b4lc_torch.control.sensing import ANKLE_X, ANKLE_Y, KNEE, OBS_KEYS
+from b4lc_torch.control.spg import StimulusPatternGenerator
 
-# Joint columns of one leg in ``joint_pos`` (left leg 0-5, right leg 6-11; see suites.readings).
-HIP_X, HIP_Z, HIP_Y, KNEE, ANKLE_Y, ANKLE_X = range(6)
 # Recurrent state: name -> (trailing shape, dtype).
 STATE = {
     "mode": ((1,), torch.int64), "mode_time": ((1,), torch.float32),
@@ -33,56 +41,8 @@ STATE = {
     "cfv_clock": ((1,), torch.float32),
     "cfv_place": ((1,), torch.float32),  # rad, the CFV's swing foot-placement offset (second output)
     "cfv_clear": ((1,), torch.float32),  # rad, the CFV's extra swing knee flexion (third output)
-    "cfv_hip": ((1,), torch.float32),  # rad, the CFV's extra swing thigh flexion (fourth output)
     "ground_pitch": ((1,), torch.float32),  # world pitch of the ground under the feet (< 0 uphill)
 }
-# Time constant (s) of the ground-pitch estimate from the soles lying flat on the ground.
-GROUND_TAU = 0.1
-OBS_KEYS = ("joint_pos", "joint_vel", "pelvis_rpy", "pelvis_angvel", "com", "com_vel", "xcom",
-            "foot_pos", "foot_vel", "foot_force")
-#: The keys of a preset, per section: required, and optional ones (``None`` switches them off).
-PRESET_KEYS = {
-    None: ("control_timestep", "v_ref", "contact_force", "modes", "phases", "motor_patterns", "posture",
-           "foot_placement", "knee", "ankle", "cfv", "xcom", "holds"),
-    "modes": ("standing_time", "shift_time", "first_swing_leg"),
-    "phases": ("propel_angle", "max_propulsion", "min_swing", "lock_margin", "landing_offset", "max_swing"),
-    "motor_patterns": ("params", "lp_duration", "ahs_duration", "lp_max_torque", "ahs_max_torque"),
-    "posture": ("pitch_ref", "kp_pitch", "kd_pitch", "kp_roll", "kd_roll", "kp_yaw", "kd_yaw"),
-    "foot_placement": ("theta0", "start_theta0", "ramp_time", "c_d", "c_v", "kp", "kd", "clearance_angle",
-                       "kp_swing", "kd_swing", "lat_offset", "lat_c_v", "kp_lat", "kd_lat", "kp_yaw", "kd_yaw"),
-    "knee": ("acceptance_angle", "stance_angle", "kp_stance", "kd_stance", "propel_angle", "kp_propel",
-             "swing_angle", "kp_swing", "kd_swing", "extend_after", "extend_ramp", "landing_angle",
-             "kp_extend", "kd_extend"),
-    "ankle": ("swing_foot_pitch", "kp_swing", "kd_swing", "kp_stance", "kd_stance", "kp_roll", "kd_roll",
-              "standing_gain", "lateral_gain", "standing_offset", "initiation_lean", "weight_shift",
-              "initiation_torque"),
-    "cfv": ("kind", "kp", "ki", "max_torque", "update_period"),
-    "xcom": ("step_duration",),
-    "holds": ("posture", "kp_abdomen", "kd_abdomen", "kp_arm", "kd_arm"),
-}
-OPTIONAL_KEYS = {"phases": ("min_double_support",), "knee": ("extend_thigh", "c_ground"),
-                 "foot_placement": ("c_ground", "retraction", "max_angle"), "posture": ("c_ground",),
-                 "ankle": ("c_ground", "stance_angle", "propel_angle", "kp_propel")}
-
-
-def check_preset(config: dict) -> None:
-    """Raise ``ValueError`` naming the first missing or unknown key of a preset (e.g. a typo)."""
-    if not isinstance(config, dict):
-        raise ValueError(f"controller preset: expected a mapping, got {type(config).__name__}")
-    for section, keys in PRESET_KEYS.items():
-        values = config if section is None else config.get(section)
-        where = "" if section is None else f"{section}."
-        if not isinstance(values, dict):
-            raise ValueError(f"controller preset: section {section!r} must be a mapping")
-        allowed = set(keys) | set(OPTIONAL_KEYS.get(section, ()))
-        for k in keys:
-            if k not in values:
-                raise ValueError(f"controller preset: missing key {where}{k}")
-        for k in values:
-            if k not in allowed:
-                raise ValueError(f"controller preset: unknown key {where}{k} (known: {', '.join(sorted(allowed))})")
-
-
 UNITS = ("leg_propel", "active_hip_swing", "lock_hip", "cfv", "initiation_push", "posture",
          "foot_placement", "knee", "ankle", "holds")
 
@@ -97,8 +57,8 @@ class B4LC(TensorDictModuleBase):
     ``("b4lc", "motor_params")`` [B, 6] overrides the motor-pattern parameters per robot.
 
     ``cfv`` is the Control-Forward-Velocity slot: any module ``(state [B,2,3], error [B,1],
-    integral [B,1]) -> [B, 2]`` ankle torques, e.g. :class:`~b4lc_torch.control.reflexes.PICFV`
-    or a learned network; ``None`` switches CFV off.
+    integral [B,1]) -> [B, 2]`` ankle torques (:mod:`~b4lc_torch.control.reflexes.cfv`: the PI
+    reflex or a learned network); ``None`` switches CFV off.
 
     Values of the preset that ``forward`` reads (sections posture, foot_placement, knee, ankle,
     cfv, xcom) may also be ``[B, 1]`` tensors: one value per robot, e.g. to search reflex gains in
@@ -116,9 +76,9 @@ class B4LC(TensorDictModuleBase):
         self.dt = float(config["control_timestep"])
         self.v_ref = float(config["v_ref"])
         self.contact_force = float(config["contact_force"])
-        self.modes = M.LocomotionModes(**config["modes"])
-        self.phases = P.WalkingPhases(**config["phases"],
-                                      swing_duration=config["motor_patterns"]["ahs_duration"])
+        self.spg = StimulusPatternGenerator(config["modes"], config["phases"],
+                                            config["motor_patterns"]["ahs_duration"], self.dt)
+        self.modes = self.spg.modes
         self.motor_patterns = MotorPatterns(**config["motor_patterns"])
         self.cfv = cfv
         self.cfv_period = float(config["cfv"]["update_period"])
@@ -144,22 +104,6 @@ class B4LC(TensorDictModuleBase):
         return TensorDictPrimer(self.state_spec(), reset_key="_reset", expand_specs=True)
 
     # -- control step -------------------------------------------------------------------------
-
-    @staticmethod
-    def _cfv_outputs(out: torch.Tensor, lead: torch.Tensor, cyclic: torch.Tensor
-                     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-        """The CFV slot's output split into ankle torques ``[B, 2]``, the swing foot-placement
-        offset ``[B, 1]`` (rad, added to ``theta0``), the swing knee's extra flexion ``[B, 1]``
-        (rad, added to ``knee.swing_angle``) and the swing thigh's extra flexion ``[B, 1]`` (rad,
-        added to ``foot_placement.clearance_angle``): a slot with 2-4 outputs per leg,
-        ``[B, 2, n]``, sets the swing values it has from the supporting legs' (``lead``) values, in
-        cyclic walking only; an ankle-only slot (``[B, 2]``, the paper) leaves the swing leg alone."""
-        swing = out.new_zeros(out.shape[0], 3)
-        if out.dim() == 2:
-            return out, swing[:, :1], swing[:, 1:2], swing[:, 2:]
-        n = out.shape[-1] - 1
-        swing[:, :n] = (lead[..., None] * out[..., 1:]).sum(1) * cyclic  # [B, outputs - 1]
-        return out[..., 0], swing[:, :1], swing[:, 1:2], swing[:, 2:]
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         if td.get(("b4lc", "mode"), None) is None:
@@ -199,177 +143,91 @@ class B4LC(TensorDictModuleBase):
         state, optional ``x["motor_params"]``. Returns ``"action"``, the next state under
         ``"next"``, ``"delta_xcom"``, ``"lock_hip_torque"`` and the per-unit ``"torque"`` and
         ``"activity"``."""
-        c, dt = self.config, self.dt
-        obs, s = x["obs"], x["state"]
-        q, qd = obs["joint_pos"], obs["joint_vel"]
-        B = q.shape[0]
-        leg_q, leg_qd = q[:, :12].view(B, 2, 6), qd[:, :12].view(B, 2, 6)
-        rpy, angvel = obs["pelvis_rpy"], obs["pelvis_angvel"]
-        roll, pitch, yaw = rpy[:, 0:1], rpy[:, 1:2], rpy[:, 2:3]
-        cy, sy = torch.cos(yaw), torch.sin(yaw)
-        # World angular velocity and horizontal vectors in the heading (yaw) frame.
-        rate = torch.cat([cy * angvel[:, 0:1] + sy * angvel[:, 1:2],
-                          -sy * angvel[:, 0:1] + cy * angvel[:, 1:2], angvel[:, 2:3]], -1)
-        feet = obs["foot_pos"].view(B, 2, 3)
-        com, com_vel, xcom = obs["com"], obs["com_vel"], obs["xcom"]
+        c, s = self.config, x["state"]
+        r = sensing.read(x["obs"], self.contact_force)
+        # The supporting foot (legs in weight acceptance / stabilization) and the swing target.
+        lead = sensing.support_share(s["phase"])
+        foot_f = (lead * r["feet_f"]).sum(-1, keepdim=True)
+        cyclic_before = (s["mode"] == M.CYCLIC_WALKING).float()
+        swing_target = R.sagittal_target(r, foot_f, s, cyclic_before, c["foot_placement"])
+        g = self.spg(s, r, swing_target)  # modes, walking phases and what they stimulate
+        tau_lp, tau_ahs = self.motor_patterns.stimulated(g["pr"], g["swing"], g["phase_time"], g["leg_clock"],
+                                                         x.get("motor_params"))
+        hip = self._hips(r, g, swing_target, tau_ahs)
+        tau_knee = R.knee_reflex(g["wa"], g["pr"], g["ls"], g["hs"], g["leg_clock"], r["leg_q"][..., KNEE],
+                                 r["leg_qd"][..., KNEE], c["knee"], s["ground_pitch"], s["cfv_clear"])
+        ground = sensing.ground_pitch(r["force"], r["foot_pitch"], s["ground_pitch"], self.contact_force, self.dt)
+        cfv = CFV.control_forward_velocity(self.cfv, s, r, g, lead, v_ref=self.v_ref, period=self.cfv_period,
+                                           step_duration=c["xcom"]["step_duration"], dt=self.dt)
+        ankle = self._ankles(r, g, cfv["ground_share"])
+        ankle_y = ankle["y"] + tau_lp + cfv["tau"] + ankle["push"]
+        legs = torch.stack([hip["hips"][..., 0] + ankle["balance_x"], hip["hips"][..., 1], hip["hips"][..., 2],
+                            tau_knee, ankle_y, ankle["x"]], -1)
+        ho = c["holds"]
+        holds = R.hold_control(r["q"][:, 12:] - r["q"].new_tensor(ho["posture"]), r["qd"][:, 12:], ho)
+        B = r["q"].shape[0]
+        # ΔXcom relative to the supporting foot (Xcom Correction); rewards and fitness read it.
+        delta_xcom = R.xcom_correction(r["xcom_f"][:, None] - foot_f, (lead * cfv["progress"]).sum(-1, keepdim=True),
+                                       self.v_ref, c["xcom"]["step_duration"])
+        new_state = {**{k: g[k] for k in ("mode", "mode_time", "phase", "phase_time", "leg_clock")},
+                     **{k: cfv[k] for k in ("cfv_integral", "cfv_clock", *CFV.HELD)}, "ground_pitch": ground}
+        ones = torch.ones_like(r["thigh"])
+        torques = {"leg_propel": tau_lp, "active_hip_swing": torch.where(g["ls"], tau_ahs, 0 * tau_ahs),
+                   "lock_hip": hip["lock_hip"], "cfv": cfv["tau"], "posture": hip["posture"],
+                   "foot_placement": hip["free"], "initiation_push": ankle["push"], "knee": tau_knee,
+                   "ankle": torch.stack([ankle_y - tau_lp - cfv["tau"] - ankle["push"], ankle["x"]], -1),
+                   "holds": holds}
+        activity = {"leg_propel": g["pr"].float(), "active_hip_swing": (g["ls"] & (tau_ahs != 0)).float(),
+                    "lock_hip": g["hs"].float(),
+                    "cfv": (cfv["ground_share"] > 0).float() * g["cyclic"] * (self.cfv is not None),
+                    "initiation_push": (ankle["push"] != 0).float(), "posture": hip["weight"],
+                    "foot_placement": g["swing"].float(), "knee": ones, "ankle": ones, "holds": ones[:, :1]}
+        return {"action": torch.cat([legs.reshape(B, 12), holds], -1), "next": new_state,
+                "delta_xcom": delta_xcom, "lock_hip_torque": hip["lock_hip"],
+                "torque": {u: torques[u] for u in UNITS}, "activity": {u: activity[u] for u in UNITS}}
 
-        def heading(v):  # [..., 3] -> (forward, lateral) components in the heading frame
-            c_, s_ = (cy[:, 0], sy[:, 0]) if v.dim() == 2 else (cy, sy)
-            return c_ * v[..., 0] + s_ * v[..., 1], -s_ * v[..., 0] + c_ * v[..., 1]
+    def _hips(self, r: dict, g: dict, swing_target: torch.Tensor, tau_ahs: torch.Tensor) -> dict:
+        """The hip reflexes: the swing leg's sagittal hip (Active Hip Swing guided to the target,
+        Lock Hip), its lateral foot placement and yaw, and the trunk posture through the
+        supporting hips. ``hips`` [B, 2, 3] (hip_x, hip_z, hip_y) is their sum."""
+        fp, po = self.config["foot_placement"], self.config["posture"]
+        swing_hip_y, tau_lh = R.swing_hip(g["ls"], g["hs"], tau_ahs, swing_target, r["thigh"], r["thigh_rate"], fp,
+                                          g["phase_time"])
+        swing_hip_x = R.lateral_foot_placement(g["swing"], r["xcom_l"][:, None], self.side, r["vel_l"][:, None],
+                                               r["feet_l"], r["foot_vel_l"], fp)
+        swing_hip_z = R.hip_yaw(g["swing"] | g["pr"], r["leg_q"], r["leg_qd"], fp)
+        support, weight = R.support_weights(g["stance"], g["pr"], r["contact"])
+        trunk = R.trunk_posture(r["pitch"], r["roll"], r["yaw"], r["rate"], po["pitch_ref"], po)  # [B, 3]
+        free = torch.stack([swing_hip_x, swing_hip_z, swing_hip_y], -1)  # [B, 2, 3]
+        posture = R.posture_torques(trunk, free, support, weight)
+        return {"hips": posture + free, "posture": posture, "free": free, "lock_hip": tau_lh, "weight": weight}
 
-        feet_f, feet_l = heading(feet)                       # [B, 2]
-        com_f, _ = heading(com)
-        vel_f, vel_l = heading(com_vel)
-        xcom_f, xcom_l = heading(xcom)
-        force = obs["foot_force"].view(B, 2, 2)
-        load = force.sum(-1)
-        contact = load > self.contact_force
-        thigh = pitch + leg_q[..., HIP_Y]                    # [B, 2]
-        thigh_rate = rate[:, 1:2] + leg_qd[..., HIP_Y]
-        side_angle = roll + leg_q[..., HIP_X]
-        side_rate = rate[:, 0:1] + leg_qd[..., HIP_X]
-
-        # The supporting foot: legs in weight acceptance / stabilization (both when standing).
-        phase = s["phase"]
-        support = P.in_stance(phase).float()
-        n_support = support.sum(-1, keepdim=True)
-        lead = torch.where(n_support > 0, support / n_support.clamp_min(1), torch.full_like(support, 0.5))
-        foot_f = (lead * feet_f).sum(-1, keepdim=True)
-        fp = c["foot_placement"]
-        # Long first steps: theta0 ramps from its start value to the cyclic one over ``ramp_time``
-        # of cyclic walking (the short steps of fast walking would topple a slow robot).
-        cyclic = (s["mode"] == M.CYCLIC_WALKING).float()
-        ramp = 1.0 - cyclic * (s["mode_time"] / fp["ramp_time"]).clamp(0, 1)
-        theta0 = fp["theta0"] + (fp["start_theta0"] - fp["theta0"]) * ramp + s["cfv_place"]
-        if fp.get("c_ground") is not None:
-            # Uphill the swing foot meets the ground early, short of its target, and the body
-            # speeds up over it: place it further forward by c_ground rad per rad of incline.
-            theta0 = theta0 - fp["c_ground"] * s["ground_pitch"]
-        swing_target = R.foot_placement_target(theta0, fp["c_d"], fp["c_v"], com_f[:, None] - foot_f,
-                                               vel_f[:, None], fp.get("max_angle"))  # [B, 1]
-
-        # -- locomotion modes, SPGs and walking phases --------------------------------------
-        next_phase = self.phases(phase, s["phase_time"], s["leg_clock"], contact, thigh, swing_target,
-                                 feet_f - com_f[:, None])
-        mode, next_phase = self.modes(s["mode"][:, 0], s["mode_time"][:, 0], phase, next_phase)
-        mode = mode[:, None]
-        changed = next_phase != phase
-        phase_time = torch.where(changed, torch.zeros_like(s["phase_time"]), s["phase_time"] + dt)
-        restart = changed & ((next_phase == P.WEIGHT_ACCEPTANCE) | (next_phase == P.LEG_SWING))
-        leg_clock = torch.where(restart, torch.zeros_like(phase_time), s["leg_clock"] + dt)
-        mode_time = torch.where(mode != s["mode"], torch.zeros_like(s["mode_time"]), s["mode_time"] + dt)
-        phase = next_phase
-        standing = mode == M.STANDING
-        walking = ~standing
-        wa, pr, st = phase == P.WEIGHT_ACCEPTANCE, phase == P.PROPULSION, phase == P.STABILIZATION
-        ls, hs = phase == P.LEG_SWING, phase == P.HEEL_STRIKE
-        stance, swing = wa | st, ls | hs
-        # Supporting legs share the trunk posture torque; without one, a propelling leg on the
-        # ground takes it over.
-        support = torch.where(stance.any(-1, keepdim=True), stance, pr & contact).float()
-        weight = support / support.sum(-1, keepdim=True).clamp_min(1)
-
-        # -- motor patterns (feed-forward) ----------------------------------------------------
-        params = x.get("motor_params")
-        t_lp = torch.where(pr, phase_time, torch.full_like(phase_time, -1.0))
-        t_ahs = torch.where(swing, leg_clock, torch.full_like(leg_clock, -1.0))
-        tau_lp, tau_ahs = self.motor_patterns(t_lp, t_ahs, params)
-
-        # -- reflexes (feedback) --------------------------------------------------------------
-        # Swing leg: Active Hip Swing, guidance and Lock Hip (sagittal), foot placement (lateral).
-        swing_hip_y, tau_lh = R.swing_hip(ls, hs, tau_ahs, swing_target, thigh, thigh_rate, fp, phase_time,
-                                          s["cfv_hip"])
-        foot_vel_l = heading(obs["foot_vel"].view(B, 2, 3))[1]
-        swing_hip_x = R.lateral_foot_placement(swing, xcom_l[:, None], self.side, vel_l[:, None], feet_l,
-                                               foot_vel_l, fp)
-        swing_hip_z = torch.where(swing | pr, R.pd(fp["kp_yaw"], fp["kd_yaw"], -leg_q[..., HIP_Z],
-                                                   leg_qd[..., HIP_Z]), torch.zeros_like(thigh))
-        # Trunk posture through the supporting hips, cancelling the other hips' reaction torques.
-        po = c["posture"]
-        # Uphill the trunk leans forward by posture.c_ground rad per rad of incline (and back downhill).
-        pitch_ref = po["pitch_ref"] if po.get("c_ground") is None else po["pitch_ref"] - po["c_ground"] * s["ground_pitch"]
-        trunk = R.trunk_posture(pitch, roll, yaw, rate, pitch_ref, po)   # [B, 3]
-        free = torch.stack([swing_hip_x, swing_hip_z, swing_hip_y], -1)                   # [B, 2, 3]
-        posture = weight[..., None] * (trunk[:, None, :] - (free * (1 - support)[..., None]).sum(1, keepdim=True))
-        hips = posture + free                                                              # [B, 2, 3]
-
-        tau_knee = R.knee_reflex(wa, pr, ls, hs, leg_clock, thigh, swing_target, leg_q[..., KNEE],
-                                 leg_qd[..., KNEE], c["knee"], s["ground_pitch"], s["cfv_clear"])
-
-        # Ankles: swing foot pitch and stance compliance, soles kept level; with both feet down
-        # (standing, the weight shift of walking initiation) the standing balance on the XcoM.
-        an = c["ankle"]
-        foot_pitch = thigh + leg_q[..., KNEE] + leg_q[..., ANKLE_Y]
-        foot_rate = thigh_rate + leg_qd[..., KNEE] + leg_qd[..., ANKLE_Y]
-        # The ground the robot stands on: a sole loaded at heel and toe lies on it.
-        flat = (force > 0.5 * self.contact_force).all(-1).float()
-        n_flat = flat.sum(-1, keepdim=True)
-        measured = (flat * foot_pitch).sum(-1, keepdim=True) / n_flat.clamp_min(1)
-        ground = torch.where(n_flat > 0, s["ground_pitch"] + (measured - s["ground_pitch"]) * (dt / GROUND_TAU),
-                             s["ground_pitch"])
-        double = (wa.all(-1, keepdim=True) & (mode != M.CYCLIC_WALKING)).float()
+    def _ankles(self, r: dict, g: dict, ground_share: torch.Tensor) -> dict:
+        """The ankle reflexes: swing foot pitch and stance compliance with, both feet down
+        (standing, the weight shift of walking initiation), the standing balance on the XcoM
+        (``y`` sagittal, ``balance_x`` its frontal hip part), the level sole (``x``) and the
+        initiation push (``push``): ankle dorsi-flexion moves the centre of pressure behind the
+        CoM so that the body falls forward into the first step (the tibialis anterior burst of
+        human gait initiation)."""
+        an, mode_time = self.config["ankle"], g["mode_time"]
+        double = (g["wa"].all(-1, keepdim=True) & (g["cyclic"] == 0)).float()
         # Initiation targets are ramped in over the first half of the weight shift (a step change
         # throws the robot), the second half lets the body settle over the stance foot.
-        initiating = (mode == M.INITIATION).float() * (2 * mode_time / self.modes.shift_time).clamp(0, 1)
-        balance_y, balance_x = R.standing_balance(double, initiating, feet_f, feet_l, xcom_f[:, None],
-                                                  xcom_l[:, None], self.modes.stance_leg, an)
-        # On a slope the ankle targets follow the ground by ankle.c_ground (1: fully, absent: flat).
-        follow = ground * an["c_ground"] if an.get("c_ground") is not None else 0.0
-        ankle_y = R.ankle_reflex(swing, st, pr, foot_pitch, foot_rate, leg_q[..., ANKLE_Y],
-                                 leg_qd[..., ANKLE_Y], follow, an) + balance_y
-        ankle_x = R.foot_roll(side_angle, side_rate, leg_q[..., ANKLE_X], leg_qd[..., ANKLE_X], an)
+        initiating = g["initiation"].float() * (2 * mode_time / self.modes.shift_time).clamp(0, 1)
+        balance_y, balance_x = R.standing_balance(double, initiating, r["feet_f"], r["feet_l"], r["xcom_f"][:, None],
+                                                  r["xcom_l"][:, None], self.modes.stance_leg, an)
+        ankle_y = R.ankle_reflex(g["swing"], g["st"], g["pr"], r["foot_pitch"], r["foot_rate"],
+                                 r["leg_q"][..., ANKLE_Y], r["leg_qd"][..., ANKLE_Y], an) + balance_y
+        ankle_x = R.foot_roll(r["side_angle"], r["side_rate"], r["leg_q"][..., ANKLE_X], r["leg_qd"][..., ANKLE_X], an)
+        push = an["initiation_torque"] * ground_share * g["initiation"].float()
+        return {"y": ankle_y, "x": ankle_x, "balance_x": balance_x, "push": push}
 
-        # Control Forward Velocity at the ankles of legs on the ground, a new action every period.
-        progress = (leg_clock / c["xcom"]["step_duration"]).clamp(0, 1) * (~swing)
-        cfv_state = torch.stack([com_f[:, None] - feet_f, vel_f[:, None].expand(-1, 2), progress], -1)
-        error = vel_f[:, None] - self.v_ref
-        integral = torch.where(mode == M.CYCLIC_WALKING, (s["cfv_integral"] + error * dt).clamp(-1, 1),
-                               s["cfv_integral"])
-        cfv_clock = s["cfv_clock"] + dt
-        cyclic_now = (mode == M.CYCLIC_WALKING).float()
-        held = ("cfv_hold", "cfv_place", "cfv_clear", "cfv_hip")
-        if self.cfv is None:
-            cfv = {k: torch.zeros_like(s[k]) for k in held}
-        else:
-            due = cfv_clock >= self.cfv_period - 1e-6
-            new = self._cfv_outputs(self.cfv(cfv_state, error, integral), lead, cyclic_now)
-            cfv = {k: torch.where(due, v, s[k]) for k, v in zip(held, new)}
-            cfv_clock = torch.where(due, torch.zeros_like(cfv_clock), cfv_clock)
-        on_ground = (contact | stance | pr).float() * walking
-        ground_share = on_ground / on_ground.sum(-1, keepdim=True).clamp_min(1)
-        # CFV regulates the speed of cyclic walking. Walking initiation has its own push: ankle
-        # dorsi-flexion moves the centre of pressure behind the CoM so that the body falls forward
-        # into the first step (the tibialis anterior burst of human gait initiation).
-        tau_cfv = cfv["cfv_hold"] * ground_share * cyclic_now
-        tau_push = an["initiation_torque"] * ground_share * (mode == M.INITIATION).float()
 
-        ankle_y = ankle_y + tau_lp + tau_cfv + tau_push
-        legs = torch.stack([hips[..., 0] + balance_x, hips[..., 1], hips[..., 2], tau_knee, ankle_y, ankle_x], -1)
-
-        # Hold control of the passive joints: abdomen and arms.
-        ho = c["holds"]
-        holds = R.hold_control(q[:, 12:] - q.new_tensor(ho["posture"]), qd[:, 12:], ho)
-        action = torch.cat([legs.reshape(B, 12), holds], -1)
-
-        # ΔXcom relative to the supporting foot (Xcom Correction); rewards and fitness read it.
-        lead_progress = (lead * progress).sum(-1, keepdim=True)
-        delta_xcom = R.xcom_correction(xcom_f[:, None] - foot_f, lead_progress, self.v_ref,
-                                       c["xcom"]["step_duration"])
-
-        new_state = {"mode": mode, "mode_time": mode_time, "phase": phase, "phase_time": phase_time,
-                     "leg_clock": leg_clock, "cfv_integral": integral, "cfv_clock": cfv_clock, **cfv,
-                     "ground_pitch": ground}
-        ones = torch.ones_like(thigh)
-        torques = {"leg_propel": tau_lp, "active_hip_swing": torch.where(ls, tau_ahs, 0 * tau_ahs),
-                   "lock_hip": tau_lh, "cfv": tau_cfv, "posture": posture, "foot_placement": free,
-                   "initiation_push": tau_push, "knee": tau_knee,
-                   "ankle": torch.stack([ankle_y - tau_lp - tau_cfv - tau_push, ankle_x], -1),
-                   "holds": holds}
-        activity = {"leg_propel": pr.float(), "active_hip_swing": (ls & (tau_ahs != 0)).float(),
-                    "lock_hip": hs.float(),
-                    "cfv": (ground_share > 0).float() * cyclic_now * (self.cfv is not None),
-                    "initiation_push": (tau_push != 0).float(),
-                    "posture": weight, "foot_placement": swing.float(), "knee": ones, "ankle": ones,
-                    "holds": ones[:, :1]}
-        return {"action": action, "next": new_state, "delta_xcom": delta_xcom, "lock_hip_torque": tau_lh,
-                "torque": {u: torques[u] for u in UNITS}, "activity": {u: activity[u] for u in UNITS}}
+def load_controller(preset: str | Path = "hand_tuned", cfv: str | None = None,
+                    compile: bool = False, ablate_units=()) -> B4LC:
+    """The B4LC policy of a preset name or YAML path; ``cfv`` overrides the preset's CFV kind
+    (:func:`~b4lc_torch.control.reflexes.cfv.make_cfv`), ``compile`` runs it through
+    ``torch.compile`` (see :class:`B4LC`), ``ablate_units`` switches motor patterns off
+    (:func:`~b4lc_torch.control.presets.ablate`)."""
+    config = ablate(load_config(preset), ablate_units)
+    return B4LC(config, cfv=CFV.make_cfv(config, cfv), compile=compile)

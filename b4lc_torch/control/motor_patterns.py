@@ -58,3 +58,12 @@ class MotorPatterns(nn.Module):
         ahs = sigmoid_pattern(t_ahs, p[..., 5] * self.ahs_max_torque, p[..., 3] * self.ahs_duration,
                               p[..., 4] * self.ahs_duration, self.ahs_duration)
         return lp, -ahs
+
+    def stimulated(self, propulsion: torch.Tensor, swing: torch.Tensor, phase_time: torch.Tensor,
+                   leg_clock: torch.Tensor, params: torch.Tensor | None = None
+                   ) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(lp, ahs)`` as the walking phases stimulate them: Leg Propel from the start of
+        propulsion, Active Hip Swing from lift-off through leg swing and heel strike."""
+        t_lp = torch.where(propulsion, phase_time, torch.full_like(phase_time, -1.0))
+        t_ahs = torch.where(swing, leg_clock, torch.full_like(leg_clock, -1.0))
+        return self(t_lp, t_ahs, params)

@@ -1,5 +1,9 @@
-"""Controller presets: YAML files shipped in ``b4lc_torch/presets`` (package data) or any path,
-loaded into B4LC."""
+"""Controller presets: YAML files shipped in ``b4lc_torch/presets`` (package data) or any path.
+
+The one place that resolves a preset name (:func:`preset_path`), states and checks the schema
+of a preset (:data:`PRESET_KEYS`, :data:`OPTIONAL_KEYS`, :func:`check_preset`), loads it
+(:func:`load_config`) and writes a variant of it (:func:`write_preset`).
+"""
 from __future__ import annotations
 
 import os
@@ -8,12 +12,49 @@ from pathlib import Path
 
 import yaml
 
-from b4lc_torch.control.controller import B4LC
-from b4lc_torch.checkpoints import load_cfv_checkpoint
-from b4lc_torch.control.reflexes import PICFV
-
 PRESET_DIR = Path(__file__).resolve().parents[1] / "presets"
 PRESET_SUFFIXES = (".yaml", ".yml")
+#: The keys of a preset, per section: required, and optional ones (``None`` switches them off).
+PRESET_KEYS = {
+    None: ("control_timestep", "v_ref", "contact_force", "modes", "phases", "motor_patterns", "posture",
+           "foot_placement", "knee", "ankle", "cfv", "xcom", "holds"),
+    "modes": ("standing_time", "shift_time", "first_swing_leg"),
+    "phases": ("propel_angle", "max_propulsion", "min_swing", "lock_margin", "landing_offset", "max_swing"),
+    "motor_patterns": ("params", "lp_duration", "ahs_duration", "lp_max_torque", "ahs_max_torque"),
+    "posture": ("pitch_ref", "kp_pitch", "kd_pitch", "kp_roll", "kd_roll", "kp_yaw", "kd_yaw"),
+    "foot_placement": ("theta0", "start_theta0", "ramp_time", "c_d", "c_v", "kp", "kd", "clearance_angle",
+                       "kp_swing", "kd_swing", "lat_offset", "lat_c_v", "kp_lat", "kd_lat", "kp_yaw", "kd_yaw"),
+    "knee": ("acceptance_angle", "stance_angle", "kp_stance", "kd_stance", "propel_angle", "kp_propel",
+             "swing_angle", "kp_swing", "kd_swing", "extend_after", "extend_ramp", "landing_angle",
+             "kp_extend", "kd_extend"),
+    "ankle": ("swing_foot_pitch", "kp_swing", "kd_swing", "kp_stance", "kd_stance", "kp_roll", "kd_roll",
+              "standing_gain", "lateral_gain", "standing_offset", "initiation_lean", "weight_shift",
+              "initiation_torque"),
+    "cfv": ("kind", "kp", "ki", "max_torque", "update_period"),
+    "xcom": ("step_duration",),
+    "holds": ("posture", "kp_abdomen", "kd_abdomen", "kp_arm", "kd_arm"),
+}
+OPTIONAL_KEYS = {"phases": ("min_double_support",), "knee": ("c_ground",),
+                 "foot_placement": ("retraction", "max_angle"),
+                 "ankle": ("stance_angle", "propel_angle", "kp_propel")}
+
+
+def check_preset(config: dict) -> None:
+    """Raise ``ValueError`` naming the first missing or unknown key of a preset (e.g. a typo)."""
+    if not isinstance(config, dict):
+        raise ValueError(f"controller preset: expected a mapping, got {type(config).__name__}")
+    for section, keys in PRESET_KEYS.items():
+        values = config if section is None else config.get(section)
+        where = "" if section is None else f"{section}."
+        if not isinstance(values, dict):
+            raise ValueError(f"controller preset: section {section!r} must be a mapping")
+        allowed = set(keys) | set(OPTIONAL_KEYS.get(section, ()))
+        for k in keys:
+            if k not in values:
+                raise ValueError(f"controller preset: missing key {where}{k}")
+        for k in values:
+            if k not in allowed:
+                raise ValueError(f"controller preset: unknown key {where}{k} (known: {', '.join(sorted(allowed))})")
 
 
 def preset_names() -> list[str]:
@@ -43,20 +84,6 @@ def load_config(preset: str | Path) -> dict:
     return config
 
 
-def make_cfv(config: dict, kind: str | None = None):
-    """The CFV slot module: ``"pi"`` (baseline), ``"off"``, or a learned CFV checkpoint path (.pt)."""
-    kind = config["cfv"]["kind"] if kind is None else kind
-    kind = "off" if kind is False else str(kind)  # YAML 1.1 reads an unquoted off as false
-    if kind == "off":
-        return None
-    if kind == "pi":
-        c = config["cfv"]
-        return PICFV(c["kp"], c["ki"], c["max_torque"])
-    if kind.endswith(".pt"):
-        return load_cfv_checkpoint(kind)
-    raise ValueError(f"cfv {kind!r}: expected 'pi', 'off' or the path of a learned CFV checkpoint (.pt)")
-
-
 #: The motor patterns that :func:`ablate` can switch off: the index of their amplitude in
 #: ``motor_patterns.params`` (A_a of Leg Propel, A_h of Active Hip Swing).
 ABLATIONS = {"leg_propel": 2, "active_hip_swing": 5}
@@ -73,15 +100,6 @@ def ablate(config: dict, units) -> dict:
         params[ABLATIONS[unit]] = 0.0
     config["motor_patterns"]["params"] = params
     return config
-
-
-def load_controller(preset: str | Path = "hand_tuned", cfv: str | None = None,
-                    compile: bool = False, ablate_units=()) -> B4LC:
-    """The B4LC policy of a preset name or YAML path; ``cfv`` overrides the preset's CFV kind,
-    ``compile`` runs it through ``torch.compile`` (see :class:`B4LC`), ``ablate_units`` switches
-    motor patterns off (:func:`ablate`)."""
-    config = ablate(load_config(preset), ablate_units)
-    return B4LC(config, cfv=make_cfv(config, cfv), compile=compile)
 
 
 def _format_value(value) -> str:

@@ -27,37 +27,23 @@ from pathlib import Path
 import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torch import nn
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from b4lc_torch.control.controller import B4LC, OBS_KEYS, STATE
+from b4lc_torch.control.controller import B4LC, STATE
 from b4lc_torch.control.modes import CYCLIC_WALKING
 from b4lc_torch.control.presets import load_config
+from b4lc_torch.control.reflexes.cfv import HeldAction
+from b4lc_torch.control.sensing import OBS_KEYS
 from b4lc_torch.envs.batched import BipedEnv
 from b4lc_torch.fitness import sample_stride
 from b4lc_torch.objectives.emrl import reward_from_xcom
 
-__all__ = ["HeldAction", "ReflexEnv", "make_reflex_env", "MAX_RESETS"]
+__all__ = ["ReflexEnv", "make_reflex_env", "MAX_RESETS"]
 
 #: Resets in a row of a robot whose episode ends before its first CFV decision (a fall during
 #: walking initiation) before the env gives up.
 MAX_RESETS = 10
-
-
-class HeldAction(nn.Module):
-    """The CFV slot of the reflex env's controller: returns the action of the robots' last
-    decision (buffer ``action`` [N, 2]) and keeps the CFV state it was last called with
-    (buffer ``state`` [N, 2, 3])."""
-
-    def __init__(self, num_envs: int):
-        super().__init__()
-        self.register_buffer("action", torch.zeros(num_envs, 2))
-        self.register_buffer("state", torch.zeros(num_envs, 2, 3))
-
-    def forward(self, state: torch.Tensor, error: torch.Tensor, integral: torch.Tensor) -> torch.Tensor:
-        self.state.copy_(state)
-        return self.action
 
 
 class ReflexEnv(EnvBase):

@@ -24,11 +24,10 @@ dimension of the parameter space EM-RL has to explore.  The map stays linear
 in ``theta`` (before the optional torque clamp).
 
 Beyond the paper, ``n_outputs = 2`` adds a second output per leg from the same features:
-B4LC (:mod:`b4lc_torch.control.controller`) adds the stance legs' value to the swing leg's
+B4LC (:mod:`b4lc_torch.control.reflexes.cfv`) adds the stance legs' value to the swing leg's
 foot-placement angle, so that the reflex also acts where the step is placed, not only
-through the ankle's short contact (``trainer.placement_scale`` of ``trainer=emrl``); a third and
-a fourth output add swing knee and swing thigh flexion (foot clearance, ``trainer.clearance_scale``
-and ``trainer.hip_clearance_scale``).
+through the ankle's short contact (``trainer.placement_scale`` of ``trainer=emrl``); a third
+output adds swing knee flexion (foot clearance, ``trainer.clearance_scale``).
 """
 
 from __future__ import annotations

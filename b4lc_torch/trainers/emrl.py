@@ -39,7 +39,8 @@ from typing import Any
 import torch
 from tensordict import TensorDict
 
-from b4lc_torch.checkpoints import CFVSlot, cfv_layout, load_cfv_checkpoint, save_checkpoint
+from b4lc_torch.checkpoints import save_checkpoint
+from b4lc_torch.control.reflexes.cfv import CFVSlot, cfv_layout, load_cfv_checkpoint
 from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control.presets import load_config, preset_names
 from b4lc_torch.evaluation import rollout_batch

@@ -39,7 +39,8 @@ from torchrl.modules import MLP, ValueOperator
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
-from b4lc_torch.checkpoints import CFVSlot, cfv_layout, save_checkpoint
+from b4lc_torch.checkpoints import save_checkpoint
+from b4lc_torch.control.reflexes.cfv import CFVSlot, cfv_layout
 from b4lc_torch.control.presets import load_config
 from b4lc_torch.envs.reflex import make_reflex_env
 from b4lc_torch.modules.actor import BoundedScale, make_cfv_actor
