@@ -36,7 +36,7 @@ class CyclicPush:
     robot's pelvis for ``duration`` s from ``time`` s after its cyclic walking starts.
 
     Cyclic walking starts at ``"time"`` of a robot's first row whose ``("next", "b4lc", "mode")``
-    is cyclic walking (:func:`b4lc_torch.fitness.cyclic_walking`). The force acts in the control
+    is cyclic walking (:func:`b4lc_torch.metrics.episode.cyclic_walking`). The force acts in the control
     steps that start in ``[start + time, start + time + duration)`` (written to
     ``env.physics[i].data.xfrc_applied``); the hook sees a row after its step, so a ``time``
     under one control step starts the push one step late. ``time`` may be one value per robot

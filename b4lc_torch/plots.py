@@ -243,15 +243,15 @@ def _note(ax, text):
 
 def _robot_rows(td, robot: int):
     """Valid rows of one robot: (time [n] in s, mask [T] bool)."""
-    from b4lc_torch import fitness as F
+    from b4lc_torch import metrics as M
 
-    mask = F.episode_mask(td)[robot]
+    mask = M.episode_mask(td)[robot]
     if ("next", "time") in td.keys(True):
         t = td.get(("next", "time"))[robot].reshape(mask.shape[0], -1)[:, 0]
     else:
         import torch
 
-        t = (torch.arange(mask.shape[0], dtype=torch.float64) + 1) * F.control_dt(td)
+        t = (torch.arange(mask.shape[0], dtype=torch.float64) + 1) * M.control_dt(td)
     return np.asarray(t[mask], dtype=float), mask
 
 
@@ -274,17 +274,17 @@ def plot_gait_cycle_torques(runs: dict, out: str | Path, n_points: int = 100) ->
     joint), per run the mean (solid) and min / max (dashed) over all complete cycles of all robots.
     Shaded: the phases where Leg Propel (ankle panel) / Active Hip Swing (hip panel) are active on
     average (mean activity > 0.5) for the first run. Runs without a complete cycle get a note."""
-    from b4lc_torch import fitness as F
+    from b4lc_torch import metrics as M
 
     fig, (ax_a, ax_h) = _figure_rows(2)
-    panels = ((ax_a, F.ANKLE_COLUMNS, ("b4lc", "activity", "leg_propel"), "Leg Propel", "ankle"),
-              (ax_h, F.HIP_COLUMNS, ("b4lc", "activity", "active_hip_swing"), "Active Hip Swing", "hip"))
+    panels = ((ax_a, M.ANKLE_COLUMNS, ("b4lc", "activity", "leg_propel"), "Leg Propel", "ankle"),
+              (ax_h, M.HIP_COLUMNS, ("b4lc", "activity", "active_hip_swing"), "Active Hip Swing", "hip"))
     missing = []
     for ax, cols, act_key, act_name, joint in panels:
         shaded = False
         for i, (name, td) in enumerate(runs.items()):
             colour = _RUN_COLOURS[i % len(_RUN_COLOURS)]
-            cyc = F.normalised_cycle(td, lambda d, c=cols: F.joint_torques(d, c), n_points)
+            cyc = M.normalised_cycle(td, lambda d, c=cols: M.joint_torques(d, c), n_points)
             if not any(c.shape[0] for c in cyc["cycles"]):
                 if ax is ax_a:
                     missing.append(name)
@@ -292,7 +292,7 @@ def plot_gait_cycle_torques(runs: dict, out: str | Path, n_points: int = 100) ->
             n = sum(c.shape[0] for c in cyc["cycles"])
             phase, pooled = cyc["phase"].numpy(), {k: v.numpy() for k, v in cyc["pooled"].items()}
             if not shaded and act_key in td.keys(True):
-                act = F.normalised_cycle(td, act_key, n_points)["pooled"]["mean"].numpy()
+                act = M.normalised_cycle(td, act_key, n_points)["pooled"]["mean"].numpy()
                 _shade_runs(ax, phase, act > 0.5, colour, f"{act_name} active ({name})")
                 shaded = True
             ax.plot(phase, pooled["mean"], color=colour, linewidth=1.8, label=f"{name} mean ({n} cycles)")
@@ -346,13 +346,13 @@ def plot_pelvis_height(td, out: str | Path, robot: int = 0) -> Path:
 def plot_xcom_correction(td, out: str | Path, robot: int = 0) -> Path:
     """Fig. 10: ΔXcom of the Xcom Correction reflex (top) and the left / right sagittal ankle
     torques (bottom) over time for one robot."""
-    from b4lc_torch import fitness as F
+    from b4lc_torch import metrics as M
 
     t, mask = _robot_rows(td, robot)
     fig, (ax_x, ax_t) = _figure_rows(2)
     if t.size:
-        dx = np.asarray(F.delta_xcom(td)[robot][mask], dtype=float)
-        tau = np.asarray(F.joint_torques(td, F.ANKLE_COLUMNS)[robot][mask], dtype=float)
+        dx = np.asarray(M.delta_xcom(td)[robot][mask], dtype=float)
+        tau = np.asarray(M.joint_torques(td, M.ANKLE_COLUMNS)[robot][mask], dtype=float)
         ax_x.plot(t, dx, color="tab:purple", linewidth=1.0)
         ax_t.plot(t, tau[:, 0], color="tab:blue", linewidth=1.0, label="left ankle")
         ax_t.plot(t, tau[:, 1], color="tab:red", linewidth=1.0, label="right ankle")

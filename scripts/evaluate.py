@@ -10,7 +10,7 @@ walking steps (success) or after ``time_limit`` s. Table I compares ``baseline``
 default hand_tuned) with ``controller`` ("after") on the same seeds and CFV setting. A push
 (``push_force`` N on the pelvis, ``push_duration`` s from ``push_time`` s after each robot's cyclic
 walking starts, :class:`b4lc_torch.perturbations.CyclicPush`) perturbs both. Metric
-definitions: ``b4lc_torch.fitness``; the logic: ``b4lc_torch.evaluation``.
+definitions: ``b4lc_torch.metrics``; the episodes: ``b4lc_torch.evaluation``; the text: ``b4lc_torch.reports``.
 """
 from __future__ import annotations
 
@@ -26,8 +26,10 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from b4lc_torch import evaluation as E  # noqa: E402
+from b4lc_torch import reports  # noqa: E402
 from b4lc_torch.cli import (  # noqa: E402
     cfv_argument, preset_argument, preset_path, remove_run_dir_on_error, route_controller_override)
+from b4lc_torch.metrics.table1 import paired_comparison, table1_comparison  # noqa: E402
 from b4lc_torch.perturbations import CyclicPush  # noqa: E402
 
 SHIPPED_CFV = Path(__file__).resolve().parents[1] / "checkpoints" / "cfv_rough.pt"
@@ -116,20 +118,20 @@ def report(cfg: DictConfig, name: str, cfv: str | None, ablate: list, workers) -
         p = result["push"]
         print(f"push {p['force']} N for {p['duration']:g} s, {p['time']:g} s after cyclic walking "
               f"starts: {p['pushed']} of {cfg.episodes} robots pushed")
-    print(E.format_table(result))
-    print(E.format_gait_report(result["summary"]))
+    print(reports.format_table(result))
+    print(reports.format_gait_report(result["summary"]))
     out = dict(result, ablate=ablate) if ablate else dict(result)
     if cfg.baseline:
         base_name = preset_path(cfg.baseline)
         base_cfv = cfv if cfg.baseline_cfv is None else cfv_argument({"cfv": cfg.baseline_cfv, "checkpoint": None})
         _, before = evaluate(base_name, cfg, base_cfv, workers=workers)
-        rows = E.table1_comparison(before, result)
+        rows = table1_comparison(before, result)
         names = (Path(base_name).stem + ("" if cfg.baseline_cfv is None else f" cfv {cfg.baseline_cfv}"),
                  Path(name).stem)
-        paired = E.paired_comparison(before, result, steps=cfg.steps)
+        paired = paired_comparison(before, result, steps=cfg.steps)
         print(f"\nbaseline {names[0]}: success rate {before['summary']['success_rate']:.2f}")
-        print(E.format_table1(rows, names))
-        print(E.format_paired(paired, names))
+        print(reports.format_table1(rows, names))
+        print(reports.format_paired(paired, names))
         out.update(baseline={"controller": base_name, "cfv": base_cfv, **before}, table1=rows, paired=paired)
     if cfg.output:
         path = to_absolute_path(cfg.output)
@@ -139,7 +141,7 @@ def report(cfg: DictConfig, name: str, cfv: str | None, ablate: list, workers) -
         print(f"wrote {path}")
         if cfg.baseline:
             csv_path = str(Path(path).with_suffix(".csv"))
-            E.write_table1_csv(out["table1"], csv_path, names)
+            reports.write_table1_csv(out["table1"], csv_path, names)
             print(f"wrote {csv_path}")
 
 

@@ -26,28 +26,28 @@ from tqdm import tqdm
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from b4lc_torch import evaluation as E  # noqa: E402
-from b4lc_torch import fitness as F  # noqa: E402
+from b4lc_torch import metrics as M  # noqa: E402
 from b4lc_torch.checkpoints import CheckpointError  # noqa: E402
 from b4lc_torch.control.presets import load_controller  # noqa: E402
 from b4lc_torch.perturbations import DIRECTIONS, TIME_TOL, CyclicPush  # noqa: E402
 from b4lc_torch.plots import plot_push_response  # noqa: E402
 
 # What the recovery test and the push timing read: stacking only these keeps 30 robots x 40 s small.
-KEYS = F.FITNESS_KEYS + (("b4lc", "phase"), ("next", "b4lc", "phase"))
+KEYS = M.FITNESS_KEYS + (("b4lc", "phase"), ("next", "b4lc", "phase"))
 WINDOW = (-0.5, 2.0)  # s around the push start in the figure
 LEGS = ("left", "right")
 
 
 def recovered(td, steps: int) -> torch.Tensor:
     """``[B]`` bool: ``steps`` walking steps (the env's step limit) without a fall."""
-    return (F.walking_steps(td) >= steps) & ~F.fell(td)
+    return (M.walking_steps(td) >= steps) & ~M.fell(td)
 
 
 def mid_step(td, k: int) -> tuple[torch.Tensor, list[str | None]]:
     """Per robot the time (s after its cyclic walking starts) halfway between heel strikes k and
     k + 1 of cyclic walking (NaN if it has fewer), and the stance leg then (the leg of strike k)."""
-    cyclic = F.cyclic_walking(td)
-    strikes = F.heel_strikes(td) & cyclic[..., None]
+    cyclic = M.cyclic_walking(td)
+    strikes = M.heel_strikes(td) & cyclic[..., None]
     t = td.get("time").reshape(cyclic.shape).double()
     times, legs = torch.full((cyclic.shape[0],), float("nan"), dtype=torch.float64), []
     for b in range(cyclic.shape[0]):
@@ -64,9 +64,9 @@ def mid_step(td, k: int) -> tuple[torch.Tensor, list[str | None]]:
 def around(td, start: torch.Tensor) -> dict:
     """CoM velocity of each robot with a finite ``start`` (s, episode time) in :data:`WINDOW`
     around it: ``{"t": [W], "vx", "vy": [E, W]}``, NaN outside the episode."""
-    dt = F.control_dt(td)
+    dt = M.control_dt(td)
     lo, hi = round(WINDOW[0] / dt), round(WINDOW[1] / dt)
-    valid = F.episode_mask(td)
+    valid = M.episode_mask(td)
     t = td.get("time").reshape(valid.shape).double()
     vel = td.get("com_vel")[..., :2].double().masked_fill(~valid[..., None], float("nan"))
     rows = []
@@ -122,7 +122,7 @@ def main() -> None:
         bar.update()
         push_time, legs = mid_step(reference, a.push_step)
         rows, curves = [], {}
-        start = F.cyclic_walking(reference).double().argmax(1)  # first cyclic row per robot
+        start = M.cyclic_walking(reference).double().argmax(1)  # first cyclic row per robot
         t0 = reference.get("time").reshape(start.shape[0], -1).double().gather(1, start[:, None])[:, 0]
         curves["no push"] = around(reference, t0 + push_time)
         base = recovered(reference, a.steps)

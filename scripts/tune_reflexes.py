@@ -15,7 +15,7 @@ fresh seeds each iteration, is the forward distance walked in ``--seconds`` (cap
 covers, so that running away does not pay) + 10 for 30 steps upright, minus
 
 * ``--gait-weight w`` times the episode's distance from a human-like walk
-  (:func:`b4lc_torch.evaluation.walk_violation` of its gait report: flight, double support,
+  (:func:`b4lc_torch.metrics.gait.walk_violation` of its gait report: flight, double support,
   stance share, step time, force peaks, knee angles, speed);
 * ``--flight-weight w`` times the flight fraction, ``--speed-weight w`` times |speed - V_ref|;
 * ``--table1-weight w`` times the mean of the episode's four Table I columns (torque per cycle of
@@ -40,10 +40,12 @@ from tqdm import tqdm
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from b4lc_torch import evaluation as E  # noqa: E402
+from b4lc_torch import metrics as M  # noqa: E402
 from b4lc_torch.control import B4LC, load_config  # noqa: E402
 from b4lc_torch.control.controller import OPTIONAL_KEYS  # noqa: E402
 from b4lc_torch.control.presets import make_cfv, write_preset  # noqa: E402
-from b4lc_torch.fitness import episode_mask, fell, flight_fraction, mean_speed, table1, walking_steps  # noqa: E402
+from b4lc_torch.metrics import episode_mask, fell, flight_fraction, mean_speed, walking_steps  # noqa: E402
+from b4lc_torch.metrics.table1 import table1  # noqa: E402
 from b4lc_torch.optim import ParticleSwarm, make_inertia  # noqa: E402
 
 GAINS = [
@@ -111,7 +113,7 @@ def evaluate(base: dict, gains: torch.Tensor, seeds: int, seconds: float, seed: 
     speed_error = (mean_speed(td, first_step=5, last_step=30) - policy.v_ref).abs().nan_to_num(policy.v_ref)
     gait = torch.zeros_like(distance)
     if gait_weight:  # the gait report only when it is weighed (it loops over every stance)
-        gait = E.episode_walk_violations(td, v_ref=policy.v_ref).to(distance.dtype)
+        gait = M.episode_walk_violations(td, v_ref=policy.v_ref).to(distance.dtype)
     table1 = torch.zeros_like(distance)
     if table1_weight:
         table1 = (table1_columns(td) / table1_base).nan_to_num(TABLE1_FALLBACK).mean(-1).to(distance.dtype)
@@ -124,10 +126,10 @@ TABLE1_FALLBACK = 2.0  # an episode without a Table I value (no cyclic walking) 
 
 
 def table1_columns(td) -> torch.Tensor:
-    """``[B, 4]`` Table I columns (:data:`~b4lc_torch.evaluation.TABLE1_KEYS`) of each episode, as
+    """``[B, 4]`` Table I columns (:data:`~b4lc_torch.metrics.table1.TABLE1_KEYS`) of each episode, as
     ``evaluate.py`` measures them (torques clipped to the actuator limits)."""
-    metrics = table1(td, limits=E.actuator_limits())
-    return torch.stack([metrics[k].double() for k in E.TABLE1_KEYS], -1)
+    metrics = table1(td, limits=M.actuator_limits())
+    return torch.stack([metrics[k].double() for k in M.TABLE1_KEYS], -1)
 
 
 def preset_table1(base: dict, names: list[str], robots: int, seconds: float, seed: int, **kwargs) -> torch.Tensor:
@@ -206,7 +208,7 @@ def main() -> None:
     if a.table1_weight:
         table1_base = preset_table1(base, names, 4 * a.seeds, a.seconds, seed=a.seed, cfv=a.cfv,
                                     task=a.task, max_height=a.max_height)
-        print("preset's Table I columns:", dict(zip(E.TABLE1_KEYS, table1_base.tolist())))
+        print("preset's Table I columns:", dict(zip(M.TABLE1_KEYS, table1_base.tolist())))
     bar = tqdm(range(a.iterations), desc="tune_reflexes", unit="it")
     for it in bar:
         t0 = time.time()

@@ -18,13 +18,22 @@ GRAVITY = 9.81
 LEG_LENGTH = 0.954
 OMEGA0 = float(np.sqrt(GRAVITY / LEG_LENGTH))
 
+#: The six joints of a leg, in the order of each leg's columns of ``JOINTS``.
 LEG_JOINTS = ("hip_x", "hip_z", "hip_y", "knee", "ankle_y", "ankle_x")
+#: Column of each of them within a leg's six (``joint_pos[..., :12].view(..., 2, 6)``).
+HIP_X, HIP_Z, HIP_Y, KNEE, ANKLE_Y, ANKLE_X = range(len(LEG_JOINTS))
 LEGS = ("left", "right")
 JOINTS = (
     tuple(f"{j}_{leg}" for leg in LEGS for j in LEG_JOINTS)
     + ("abdomen_z", "abdomen_y", "abdomen_x")
     + tuple(f"{j}_{side}" for side in LEGS for j in ("shoulder_y", "shoulder_x", "elbow"))
 )
+
+
+def leg_columns(joint: int) -> tuple[int, ...]:
+    """Columns of ``JOINTS`` (``joint_pos``, ``joint_vel``, ``action``) of the leg joint ``joint``
+    (``HIP_X`` ... ``ANKLE_X``) of the left and the right leg."""
+    return tuple(JOINTS.index(f"{LEG_JOINTS[joint]}_{leg}") for leg in LEGS)
 
 
 @dataclasses.dataclass(frozen=True)

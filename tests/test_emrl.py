@@ -1,4 +1,5 @@
-"""Tests of the EM-RL loss, Eqs. (11)-(14)."""
+"""Tests of the EM-RL loss, Eqs. (12)-(13) (the reward and return, Eqs. (11), (14):
+test_metrics_emrl_return.py)."""
 
 import math
 
@@ -7,31 +8,12 @@ import torch
 from tensordict import TensorDict
 
 from b4lc_torch.modules import CFVNetwork, RBFBasis
-from b4lc_torch.objectives import CONTROL_DT, EMRLLoss, episode_return, reward_from_xcom
+from b4lc_torch.objectives import EMRLLoss
 
 
 def _net2():
     """A CFV network with exactly 2 features (theta in R^2)."""
     return CFVNetwork(RBFBasis(centers_per_dim=(2, 1, 1)))
-
-
-# --------------------------------------------------------------------- helpers
-def test_reward_and_return_helpers():
-    assert CONTROL_DT == 0.025
-    d = torch.tensor([0.0, 0.1, -0.1, 2.0])
-    r = reward_from_xcom(d, k=5.0)
-    torch.testing.assert_close(r, torch.exp(-5.0 * d.abs()))
-    assert r[0] == 1.0 and (r > 0).all() and (r <= 1).all()
-    with pytest.raises(ValueError):
-        reward_from_xcom(d, k=0.0)
-    rewards = torch.tensor([[1.0, 2.0, 3.0, 4.0], [0.5, 0.5, 0.5, 0.5]])
-    torch.testing.assert_close(episode_return(rewards), torch.tensor([10.0, 2.0]))
-    mask = torch.tensor([[True, True, False, False], [True, True, True, True]])
-    torch.testing.assert_close(episode_return(rewards, mask), torch.tensor([3.0, 2.0]))
-    # TorchRL layout: rewards [K, T, 1], mask [K, T]
-    torch.testing.assert_close(
-        episode_return(rewards.unsqueeze(-1), mask, dim=-2), torch.tensor([[3.0], [2.0]])
-    )
 
 
 # -------------------------------------------------------------- Eq. (12)/(13)

@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from b4lc_torch import evaluation as E
-from b4lc_torch import fitness as F
+from b4lc_torch import metrics as M
 from b4lc_torch.control.presets import load_controller
 from b4lc_torch.perturbations import CyclicPush
 from suites.readings import GRAVITY
@@ -37,7 +37,7 @@ def test_push_starts_its_time_after_each_robots_cyclic_walking():
     push = CyclicPush([0.0, 300.0, 0.0], time=torch.tensor([0.1, 0.2]), duration=0.05)
     pushed = E.run_episodes(controller, on_step=push, **run)
     t = pushed.get("time")[..., 0].double()
-    first_cyclic = F.cyclic_walking(reference).double().argmax(1)
+    first_cyclic = M.cyclic_walking(reference).double().argmax(1)
     assert torch.equal(push.cyclic_start, t.gather(1, first_cyclic[:, None])[:, 0])
     assert torch.allclose(push.push_start, push.cyclic_start + torch.tensor([0.1, 0.2], dtype=torch.float64))
     assert push.pushed.all()
@@ -47,7 +47,7 @@ def test_push_starts_its_time_after_each_robots_cyclic_walking():
         first = int(torch.nonzero(changed)[0])
         assert abs(float(t[b, first]) - float(push.push_start[b])) < 1e-5
         gained = pushed.get(("next", "com_vel"))[b, first + 25, 1] - reference.get(("next", "com_vel"))[b, first + 25, 1]
-        assert float(gained) == pytest.approx(300.0 * 0.05 / (E.body_weight() / GRAVITY), rel=0.15)
+        assert float(gained) == pytest.approx(300.0 * 0.05 / (M.body_weight() / GRAVITY), rel=0.15)
 
 
 @pytest.mark.parametrize("overrides, setting", [(["push_force=[1,2]"], "push_force"),

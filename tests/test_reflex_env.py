@@ -10,7 +10,7 @@ from tensordict import TensorDict
 from torch import nn
 from torchrl.envs.utils import ExplorationType, check_env_specs, set_exploration_type, step_mdp
 
-from b4lc_torch import fitness
+from b4lc_torch import metrics
 from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control.modes import CYCLIC_WALKING
 from b4lc_torch.control.presets import load_config
@@ -67,17 +67,17 @@ def test_steps_are_the_controller_with_its_cfv_and_rewards_are_eq14():
     out = torch.stack(rows, 1)
     # Eq. (14) at the 25 ms samples of the reference episode, from its first CFV decision of
     # cyclic walking on (where the reflex env's first step starts).
-    r, valid = fitness.xcom_rewards(ref, k)
+    r, valid = metrics.xcom_rewards(ref, k)
     decision = ((ref.get(("next", "b4lc", "cfv_clock")) == 0)
                 & (ref.get(("next", "b4lc", "mode")) == CYCLIC_WALKING)).squeeze(-1)
     first = decision.float().argmax(1)
-    rows_of_samples = torch.arange(r.shape[1]) * fitness.sample_stride(0.002)
+    rows_of_samples = torch.arange(r.shape[1]) * metrics.sample_stride(0.002)
     expected = (r * (valid & (rows_of_samples >= first[:, None]))).sum(1)
     torch.testing.assert_close(out.get("reward").squeeze(-1).sum(1), expected, rtol=1e-5, atol=1e-5)
     # One reward sample per decision, and the episodes end alike.
     assert ((out.get("reward").squeeze(-1) > 0).sum(1) == (valid & (rows_of_samples >= first[:, None])).sum(1)).all()
-    torch.testing.assert_close(out.get("walking_steps")[:, -1, 0], fitness.walking_steps(ref))
-    assert torch.equal(out.get("terminated")[:, -1, 0], fitness.fell(ref))
+    torch.testing.assert_close(out.get("walking_steps")[:, -1, 0], metrics.walking_steps(ref))
+    assert torch.equal(out.get("terminated")[:, -1, 0], metrics.fell(ref))
 
 
 def test_action_is_held_until_the_next_decision():
@@ -92,7 +92,7 @@ def test_action_is_held_until_the_next_decision():
         td.set("action", torch.tensor(action))
         td = step_mdp(env.step(td))
         held = torch.tensor(action).clamp(-60.0, 60.0)  # the preset's cfv.max_torque
-        stride = fitness.sample_stride(env.controller.dt)
+        stride = metrics.sample_stride(env.controller.dt)
         assert len(holds) == stride + 1  # the decision's control steps, then the next decision's input
         assert all(torch.equal(h, held) for h in holds)
         assert env.base._time - t0 == pytest.approx([stride * env.controller.dt] * 2)

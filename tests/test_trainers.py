@@ -297,9 +297,9 @@ def test_emrl_hip_clearance_output_is_the_fourth_and_needs_the_knee_clearance(tm
 def test_emrl_return_per_step_setting(tmp_path):
     """trainer.return_per=step (the default) scores the explorations by xcom_return_per_step,
     time by Eq. (11)'s xcom_return; another value is a one-line error naming the setting."""
-    from b4lc_torch import fitness as F
+    from b4lc_torch import metrics as M
 
-    for value, returns in (("step", F.xcom_return_per_step), ("time", F.xcom_return)):
+    for value, returns in (("step", M.xcom_return_per_step), ("time", M.xcom_return)):
         trainer = make_trainer(make_cfg(tmp_path / value, *EMRL_TINY, f"trainer.return_per={value}", "compile=false"))
         assert trainer.settings.return_per == value and trainer.problem._metrics[3] is returns
         trainer.problem.close()

@@ -21,9 +21,8 @@ from b4lc_torch.control import modes as M
 from b4lc_torch.control import phases as P
 from b4lc_torch.control import reflexes as R
 from b4lc_torch.control.motor_patterns import MotorPatterns
+from suites.readings import ANKLE_X, ANKLE_Y, HIP_X, HIP_Y, HIP_Z, KNEE
 
-# Joint columns of one leg in ``joint_pos`` (left leg 0-5, right leg 6-11; see suites.readings).
-HIP_X, HIP_Z, HIP_Y, KNEE, ANKLE_Y, ANKLE_X = range(6)
 # Recurrent state: name -> (trailing shape, dtype).
 STATE = {
     "mode": ((1,), torch.int64), "mode_time": ((1,), torch.float32),

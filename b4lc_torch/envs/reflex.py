@@ -35,8 +35,8 @@ from b4lc_torch.control.controller import B4LC, OBS_KEYS, STATE
 from b4lc_torch.control.modes import CYCLIC_WALKING
 from b4lc_torch.control.presets import load_config
 from b4lc_torch.envs.batched import BipedEnv
-from b4lc_torch.fitness import sample_stride
-from b4lc_torch.objectives.emrl import reward_from_xcom
+from b4lc_torch.metrics.emrl_return import reward_from_xcom
+from b4lc_torch.metrics.episode import sample_stride
 
 __all__ = ["HeldAction", "ReflexEnv", "make_reflex_env", "MAX_RESETS"]
 

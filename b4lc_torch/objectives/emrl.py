@@ -3,9 +3,8 @@
 Implements Section IV-B / IV-C of the paper (after Kober & Peters):
 
 * policy ``a(t) = theta^T Phi(s)`` (Eq. (10), :class:`b4lc_torch.modules.CFVNetwork`);
-* episode return ``R(e) = sum_{t=1}^{t_e} r(t)`` (Eq. (11), :func:`episode_return`);
-* instant reward ``r(t) = exp(-k |dXcom_t|)`` every 25 ms (Eq. (14),
-  :func:`reward_from_xcom`);
+* episode return ``R(e) = sum_{t=1}^{t_e} r(t)`` (Eq. (11)) of the instant reward
+  ``r(t) = exp(-k |dXcom_t|)`` every 25 ms (Eq. (14)): :mod:`b4lc_torch.metrics.emrl_return`;
 * parameter update (Eq. (12)) with the importance sampler of Eq. (13), which
   keeps the ``sigma`` best episodes among *all* past episodes::
 
@@ -44,42 +43,7 @@ from tensordict.utils import NestedKey
 from torch import nn
 from torchrl.objectives import LossModule
 
-__all__ = ["CONTROL_DT", "EMRLLoss", "episode_return", "reward_from_xcom"]
-
-#: Learning-module time step of the paper (Sec. IV-C): 25 ms.
-CONTROL_DT: float = 0.025
-
-
-def reward_from_xcom(delta_xcom: torch.Tensor, k: float) -> torch.Tensor:
-    """Instant reward of Eq. (14): ``r(t) = exp(-k * |dXcom_t|)``.
-
-    ``delta_xcom`` is the deviation of the extrapolated centre of mass at each
-    25 ms step; ``k > 0`` is the gain. The reward lies in ``(0, 1]`` (it is
-    strictly positive for finite deviations), as EM-RL requires.
-    """
-    if not k > 0:
-        raise ValueError(f"gain k must be > 0, got {k}.")
-    return torch.exp(-k * delta_xcom.abs())
-
-
-def episode_return(
-    rewards: torch.Tensor, mask: torch.Tensor | None = None, dim: int = -1
-) -> torch.Tensor:
-    """Undiscounted episode return of Eq. (11): ``R(e) = sum_{t=1}^{t_e} r(t)``.
-
-    Args:
-        rewards: per-step rewards, time along ``dim`` (e.g. ``[K, T]``).
-        mask: optional validity mask (``True`` for steps inside the episode,
-            i.e. ``t <= t_e``), broadcast against ``rewards`` by appending
-            trailing singleton dims; padded steps are ignored.
-        dim: the time dimension.
-    """
-    if mask is not None:
-        mask = mask.to(torch.bool)
-        while mask.ndim < rewards.ndim:
-            mask = mask.unsqueeze(-1)
-        rewards = torch.where(mask, rewards, torch.zeros((), dtype=rewards.dtype, device=rewards.device))
-    return rewards.sum(dim)
+__all__ = ["EMRLLoss"]
 
 
 def _check_returns(returns: torch.Tensor) -> None:

@@ -284,7 +284,7 @@ class ReflexProblem:
                  max_height: float, reward_gain: float, num_threads: int | None = None,
                  compile: bool = False, workers: int = 1, density: float = terrain.DENSITY,
                  backend: str = "local", ray_address: str | None = None, return_per: str = "time"):
-        from b4lc_torch import fitness as F
+        from b4lc_torch import metrics as F
 
         returns = getattr(F, RETURN_PER[return_per])
         self._metrics, self._keys = (F.episode_mask, F.fell, F.walking_steps, returns), F.FITNESS_KEYS

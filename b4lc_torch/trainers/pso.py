@@ -43,7 +43,8 @@ from b4lc_torch.checkpoints import save_checkpoint
 from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control.motor_patterns import PARAM_NAMES
 from b4lc_torch.control.presets import load_config, write_preset
-from b4lc_torch.evaluation import episode_walk_violations, rollout_batch
+from b4lc_torch.evaluation import rollout_batch
+from b4lc_torch.metrics.summary import episode_walk_violations
 from b4lc_torch.optim.pso import PAPER_BOUNDS, ParticleSwarm, SwitchInertia
 from b4lc_torch.trainers.base import (
     CHECKPOINT_NAME,
@@ -221,7 +222,7 @@ class MotorPatternProblem:
                  weights: tuple[float, ...], v_ref: float, num_threads: int | None = None,
                  task: str = "walk", compile: bool = False, episodes: int = 1, workers: int = 1,
                  backend: str = "local", ray_address: str | None = None, gait_weight: float = 0.0):
-        from b4lc_torch.fitness import FITNESS_KEYS, GAIT_REPORT_KEYS, fitness  # fails here, before any simulation
+        from b4lc_torch.metrics import FITNESS_KEYS, GAIT_REPORT_KEYS, fitness  # fails here, before any simulation
 
         self._fitness, self.gait_weight = fitness, float(gait_weight)
         self._keys = FITNESS_KEYS + (GAIT_REPORT_KEYS if self.gait_weight else ())

@@ -1,15 +1,16 @@
-"""The gait report (:mod:`b4lc_torch.fitness` gait measures, :mod:`b4lc_torch.evaluation`
-bounds and formatting) on synthetic walking and running contact sequences."""
+"""The gait report (:mod:`b4lc_torch.metrics.gait`: measures, walk bounds; its text:
+:mod:`b4lc_torch.reports`) on synthetic walking and running contact sequences."""
 import math
 
 import pytest
 import torch
 
-from b4lc_torch import evaluation as E
-from b4lc_torch import fitness as F
-from b4lc_torch.control.modes import CYCLIC_WALKING
+from b4lc_torch import metrics as M
+from b4lc_torch import reports
+from b4lc_torch.control.modes import CYCLIC_WALKING, INITIATION
 from b4lc_torch.control.phases import LEG_SWING, STABILIZATION, WEIGHT_ACCEPTANCE
-from tests.test_fitness import make_td
+from tests.metrics_rollouts import end_at, make_td, set_heel_strikes
+
 
 DT = 0.01
 BW = 700.0
@@ -33,12 +34,12 @@ def gait_td(stride=100, stance=60, cycles=6, offset=50, load=700.0):
             rows = torch.arange(max(s, 0), min(s + stance, T))
             x = (rows - s).float() / stance
             force[0, rows, 2 * leg] = load * (0.5 + 0.5 * torch.sin(math.pi * x))  # peak = load
-            knee[0, rows, F.KNEE_COLUMNS[leg]] = 0.3 * torch.sin(2 * math.pi * x).clamp_min(0)
+            knee[0, rows, M.KNEE_COLUMNS[leg]] = 0.3 * torch.sin(2 * math.pi * x).clamp_min(0)
             phase[rows, leg] = STABILIZATION
             if s >= 0:
                 phase[s, leg] = WEIGHT_ACCEPTANCE
             sw = torch.arange(max(s + stance, 0), max(min(s + stride, T), max(s + stance, 0)))
-            knee[0, sw, F.KNEE_COLUMNS[leg]] = 1.1 * torch.sin(math.pi * (sw - s - stance).float()
+            knee[0, sw, M.KNEE_COLUMNS[leg]] = 1.1 * torch.sin(math.pi * (sw - s - stance).float()
                                                               / (stride - stance))
             feet[0, rows, 3 * leg] = 0.65 * (c + shift / stride)  # the foot stays where it landed
     prev = torch.cat([phase[:1], phase[:-1]])
@@ -54,9 +55,42 @@ def gait_td(stride=100, stance=60, cycles=6, offset=50, load=700.0):
     return td
 
 
+def test_flight_fraction_counts_cyclic_rows_with_no_foot_down():
+    td = make_td(B=2, T=20, dt=0.002)
+    force = torch.zeros(2, 20, 4)
+    force[:, :, 0] = 500.0                     # left heel down throughout ...
+    force[0, 10:15, 0] = 0.0                   # ... but robot 0 flies for 5 rows
+    force[0, 12, 3] = 0.5                      # a touch below the threshold is still flight
+    td["next", "foot_force"] = force
+    td["next", "b4lc", "mode"][:, :4] = INITIATION  # not cyclic walking: not counted
+    end_at(td, 1, 9, terminated=False)
+    force[1, 10:] = 0.0                        # robot 1's rows after its episode: ignored
+    out = M.flight_fraction(td)
+    assert out[0].item() == pytest.approx(5 / 16)
+    assert out[1].item() == 0.0
+    td["next", "b4lc", "mode"][:] = INITIATION
+    assert torch.isnan(M.flight_fraction(td)).all()
+
+
+def test_contact_time_is_foot_contact_per_heel_strike_in_cyclic_walking():
+    td = make_td(B=2, T=40, dt=0.002)
+    set_heel_strikes(td, 0, 0, [5])
+    set_heel_strikes(td, 0, 1, [20])
+    force = torch.zeros(2, 40, 4)
+    force[0, 2:15, 0] = 300.0                  # left heel: 10 of its rows in cyclic walking
+    force[0, 20:26, 3] = 300.0                 # right toe: 6 rows ...
+    force[0, 22, 3] = 0.5                      # ... one below the threshold: a bounce, not a step
+    force[1, :, :2] = 300.0                    # robot 1: a foot down throughout, no heel strike
+    td["next", "foot_force"] = force
+    td["next", "b4lc", "mode"][:, :5] = INITIATION  # not cyclic walking: not counted
+    out = M.contact_time(td)
+    assert out[0].item() == pytest.approx((10 + 5) * 0.002 / 2)
+    assert torch.isnan(out[1])
+
+
 def test_walk_measures_on_a_synthetic_walk():
     td = gait_td()
-    g = F.gait_report(td, body_weight=BW)
+    g = M.gait_report(td, body_weight=BW)
     assert g["flight_fraction"].item() == 0.0
     # Each leg loaded 60 of 100 rows, offset 50: both loaded 2 x 10 of every 100 rows.
     assert g["stance_fraction"].item() == pytest.approx(0.6, abs=0.01)
@@ -71,7 +105,7 @@ def test_walk_measures_on_a_synthetic_walk():
 
 def test_run_has_flight_and_no_double_support():
     td = gait_td(stance=35, load=2100.0)
-    g = F.gait_report(td, body_weight=BW)
+    g = M.gait_report(td, body_weight=BW)
     assert g["flight_fraction"].item() == pytest.approx(0.3, abs=0.02)
     assert g["double_support_fraction"].item() == 0.0
     assert g["stance_fraction"].item() == pytest.approx(0.35, abs=0.01)
@@ -83,67 +117,41 @@ def test_chatter_is_debounced_and_incomplete_stances_are_left_out():
     force = td["next", "foot_force"]
     force[0, 20:22, 0] = 0.0                       # a 20 ms gap in a stance: still one stance
     force[0, 75, 0] = 500.0                        # a 10 ms touch in swing: not a stance
-    runs = F.stance_runs(td)[0]
+    runs = M.stance_runs(td)[0]
     left = [(s, e) for s, e, leg in runs if leg == 0]
     # The stance at row 0 starts the episode (incomplete); the last one ends with it.
     assert left[0] == (100, 160) and len(left) == 5
-    assert F.foot_down(td)[0, 20, 0] and not F.foot_down(td)[0, 75, 0]
-    swings = [(s, e) for s, e, leg in F.swing_runs(td)[0] if leg == 0]
+    assert M.foot_down(td)[0, 20, 0] and not M.foot_down(td)[0, 75, 0]
+    swings = [(s, e) for s, e, leg in M.swing_runs(td)[0] if leg == 0]
     assert swings[0] == (160, 200)
 
 
 def test_only_cyclic_walking_counts():
     td = gait_td()
     td["next", "b4lc", "mode"][:] = 0
-    g = F.gait_report(td, body_weight=BW)
-    assert all(math.isnan(g[k].item()) for k in E.GAIT_KEYS)
+    g = M.gait_report(td, body_weight=BW)
+    assert all(math.isnan(g[k].item()) for k in M.GAIT_KEYS)
     td["next", "b4lc", "mode"][:] = CYCLIC_WALKING
-    assert not math.isnan(F.gait_report(td, body_weight=BW)["step_time"].item())
+    assert not math.isnan(M.gait_report(td, body_weight=BW)["step_time"].item())
 
 
 def test_walk_bounds_and_violation():
     inside = {"mean_speed": 1.2, "flight_fraction": 0.0, "double_support_fraction": 0.2,
               "stance_fraction": 0.6, "step_time": 0.55, "peak_grf_bw": 1.2,
               "stance_knee_flexion": 0.3, "swing_knee_flexion": 1.1}
-    assert E.walk_violation(inside) == 0.0 and E.is_walk(inside)
+    assert M.walk_violation(inside) == 0.0 and M.is_walk(inside)
     run = dict(inside, flight_fraction=0.42, peak_grf_bw=3.3)
-    assert E.walk_violation(run) == pytest.approx((0.42 - 0.02) / 0.02 + (3.3 - 1.5) / 0.2)
-    assert not E.is_walk(run)
-    assert E.walk_violation(dict(inside, step_time=None)) == 5.0
+    assert M.walk_violation(run) == pytest.approx((0.42 - 0.02) / 0.02 + (3.3 - 1.5) / 0.2)
+    assert not M.is_walk(run)
+    assert M.walk_violation(dict(inside, step_time=None)) == 5.0
 
 
 def test_gait_report_is_summarised_and_printed_beside_the_human_values():
     td = gait_td()
     td["com_vel"][..., 0] = 1.2
-    result = E.summarise(td, steps=30)
-    for k in E.GAIT_KEYS:
+    result = M.summarise(td, steps=30)
+    for k in M.GAIT_KEYS:
         assert k in result["summary"] and k in result["episodes"][0]
     assert result["summary"]["double_support_fraction"] == pytest.approx(0.2, abs=0.01)
-    text = E.format_gait_report(result["summary"])
+    text = reports.format_gait_report(result["summary"])
     assert "double_support_fraction" in text and "0.2-0.24" in text and "BW" in text
-
-
-def episode(seed, fell=False, steps=30, **metrics):
-    row = {"seed": seed, "fell": fell, "steps": steps}
-    row.update({k: metrics.get(k) for k in E.TABLE1_KEYS})
-    return row
-
-
-def test_paired_comparison_per_seed_and_mcnemar():
-    before = {"episodes": [episode(i, ankle_torque_per_cycle=100.0 + i, hip_torque_per_cycle=50.0)
-                           for i in range(10)]}
-    after = {"episodes": [episode(i, fell=i < 2, steps=5 if i < 2 else 30,
-                                  ankle_torque_per_cycle=90.0 + i + 0.1 * (i % 3),
-                                  hip_torque_per_cycle=50.0 if i % 2 else None)
-                          for i in reversed(range(10))]}          # order does not matter: seeds pair
-    rows = E.paired_comparison(before, after)
-    ankle = rows["ankle_torque_per_cycle"]
-    assert ankle["n"] == 10 and ankle["diff_mean"] == pytest.approx(-10 + 0.1 * 9 / 10)
-    assert ankle["change_pct"] == pytest.approx(100 * ankle["diff_mean"] / 104.5)
-    assert ankle["p_t"] < 1e-6 and ankle["p_wilcoxon"] < 0.01
-    hip = rows["hip_torque_per_cycle"]
-    assert hip["n"] == 5 and hip["diff_mean"] == 0.0 and hip["p_t"] is None   # no spread: no test
-    assert rows["velocity_deviation_pct"]["n"] == 0
-    assert rows["success"] == {"n": 10, "after_only": 0, "before_only": 2, "p_mcnemar": pytest.approx(0.5)}
-    text = E.format_paired(rows, ("off", "learned"))
-    assert "learned - off" in text and "McNemar p = 0.5" in text
