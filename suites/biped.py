@@ -271,7 +271,7 @@ def walking_reward(speed, pelvis_rpy, v_ref: float):
     """Upright walking at ``v_ref``: exp(-((v - v_ref) / 0.5)^2) * cos(pitch) * cos(roll).
 
     A generic RL reward for the task; the paper's own objectives (fitness (5)-(9), reward (14))
-    live in :mod:`b4lc_torch.fitness`.
+    live in :mod:`b4lc_torch.metrics` (``pso_fitness``, ``emrl_return``).
     """
     return (np.exp(-((speed - v_ref) / 0.5) ** 2) * np.cos(pelvis_rpy[..., 1])
             * np.cos(pelvis_rpy[..., 0]))

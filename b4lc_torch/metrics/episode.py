@@ -39,6 +39,7 @@ from tensordict import TensorDictBase
 from b4lc_torch.constants import CFV_PERIOD
 from b4lc_torch.control.modes import CYCLIC_WALKING
 from b4lc_torch.control.phases import LEG_SWING
+from suites.biped import DEFAULT_CONTROL_TIMESTEP
 from suites.readings import ANKLE_Y, HIP_Y, leg_columns
 
 __all__ = [
@@ -57,7 +58,7 @@ ANKLE_COLUMNS = leg_columns(ANKLE_Y)
 FITNESS_KEYS = ("time", ("next", "time"), ("next", "done"), ("next", "terminated"),
                 ("next", "step_count"), ("next", "b4lc", "mode"), "com_vel", ("b4lc", "delta_xcom"),
                 ("b4lc", "lock_hip_torque"), "action")
-_FALLBACK_DT = 0.002  # suites.biped.DEFAULT_CONTROL_TIMESTEP, if a tensordict carries no "time"
+_FALLBACK_DT = DEFAULT_CONTROL_TIMESTEP  # if a tensordict carries no "time"
 
 Limits = tuple[torch.Tensor, torch.Tensor]
 
