@@ -29,8 +29,9 @@ from b4lc_torch.control import sensing
 from b4lc_torch.control.motor_patterns import MotorPatterns
 from b4lc_torch.control.presets import ablate, check_preset, load_config
 from b4lc_torch.control.reflexes import cfv as CFV
-from b4lc_torch.control.sensing import ANKLE_X, ANKLE_Y, KNEE, OBS_KEYS
+from b4lc_torch.control.sensing import OBS_KEYS
 from b4lc_torch.control.spg import StimulusPatternGenerator
+from suites.readings import ANKLE_X, ANKLE_Y, KNEE
 
 # Recurrent state: name -> (trailing shape, dtype).
 STATE = {

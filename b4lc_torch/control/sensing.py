@@ -11,9 +11,7 @@ from __future__ import annotations
 import torch
 
 from b4lc_torch.control import phases as P
-
-#: Joint columns of one leg in ``joint_pos`` (left leg 0-5, right leg 6-11; see suites.readings).
-HIP_X, HIP_Z, HIP_Y, KNEE, ANKLE_Y, ANKLE_X = range(6)
+from suites.readings import ANKLE_Y, HIP_X, HIP_Y, KNEE
 OBS_KEYS = ("joint_pos", "joint_vel", "pelvis_rpy", "pelvis_angvel", "com", "com_vel", "xcom",
             "foot_pos", "foot_vel", "foot_force")
 #: Time constant (s) of the ground-pitch estimate from the soles lying flat on the ground.

@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 
 from b4lc_torch.control.reflexes.pd import pd
-from b4lc_torch.control.sensing import HIP_Z
+from suites.readings import HIP_Z
 
 
 def foot_placement_target(theta0: float, c_d: float, c_v: float, offset: torch.Tensor,
