@@ -1,111 +1,23 @@
-"""Batched evaluation episodes of a B4LC controller: the closed loop and its Table I summary.
+"""Batched evaluation episodes of a B4LC controller.
 
-``rollout_batch`` runs one episode of each robot of a batched env (robot i seeded ``seed + i``)
-until every robot has ended it (a fall, ``steps`` walking steps, or the time limit): evaluation,
-the PSO problem and the EM-RL episodes all roll out through it. ``run_episodes`` does so for a
-preset; ``evaluate_episodes`` summarises the episodes with :mod:`b4lc_torch.metrics.summary`.
+``run_episodes`` rolls out one episode of each robot (robot i seeded ``seed + i``, the closed
+loop of :func:`b4lc_torch.rollout.rollout_batch`) of a preset or controller until every robot
+has ended it (a fall, ``steps`` walking steps, or the time limit); ``evaluate_episodes``
+summarises the episodes with :mod:`b4lc_torch.metrics.summary`, in this process or on workers.
 """
 from __future__ import annotations
 
-import contextlib
-import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
-import torch
 from tensordict import TensorDict, TensorDictBase
-from tensordict.utils import NestedKey
-from torchrl.envs import EnvBase
 
-from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control import load_controller
-from b4lc_torch.envs import make_env
+from b4lc_torch.control.controller import B4LC
 from b4lc_torch.metrics.summary import episode_metrics, summarise_metrics
+from b4lc_torch.rollout import rollout_batch
 
-__all__ = ["closed_loop_step", "rollout_batch", "EpisodeProblem", "evaluate_episodes", "run_episodes",
-           "torch_threads"]
-
-
-@contextlib.contextmanager
-def torch_threads(n: int = 1):
-    """Run the block with ``torch.set_num_threads(n)``, then restore the previous count.
-
-    The controller's tensors are a few rows per robot: torch's intra-op worker threads gain
-    nothing on them and only compete for the cores with the threads on which MuJoCo steps the
-    robots (about 8 % of a PSO evaluation's wall time on 2 cores).
-    """
-    previous = torch.get_num_threads()
-    torch.set_num_threads(n)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(previous)
-
-
-def closed_loop_step(env: EnvBase, policy: B4LC, root: TensorDictBase, inputs: dict | None = None
-                     ) -> tuple[TensorDictBase, TensorDictBase]:
-    """One control step of ``policy`` on ``env`` without a primer transform: the step's row
-    (``policy`` then ``env.step`` of ``root``) and the next root: the env's observations and the
-    policy's next state, with the ``inputs`` entries carried over (a structure-only clone of
-    ``"next"``, so the row stays as it was)."""
-    td = env.step(policy(root))
-    nxt = td.get("next").clone(recurse=False)
-    del nxt["reward"]
-    for key, value in (inputs or {}).items():
-        nxt.set(key, value)
-    return td, nxt
-
-
-def rollout_batch(policy: B4LC, task: str = "walk", num_envs: int = 1, seed: int = 0, *,
-                  time_limit: float = 40.0, max_steps: int | None = None,
-                  inputs: dict | None = None, keys: Sequence[NestedKey] | None = None,
-                  on_step: Callable[[EnvBase, TensorDictBase], None] | None = None,
-                  progress: str | None = None, **env_kwargs) -> TensorDictBase:
-    """One episode of each of ``num_envs`` robots (robot i seeded ``seed + i``), batched: the
-    ``[B, T]`` tensordict of ``policy`` then ``env.step``, until every robot is done.
-
-    The robots run in one :func:`~b4lc_torch.envs.make_env` env (``env_kwargs``: ``step_limit``,
-    ``max_height``...); a robot whose episode has ended is frozen by the env until all are done (or ``max_steps`` control steps, default
-    ``ceil(time_limit / dt) + 1``). ``inputs`` are extra root entries that every step carries,
-    e.g. ``{("b4lc", "motor_params"): params}`` (one PSO particle per robot). ``keys``: keep
-    only these entries of every step (default: all), e.g. :data:`~b4lc_torch.metrics.episode.FITNESS_KEYS`;
-    stacking thousands of steps of every entry costs ~10 % of a PSO iteration. ``on_step(env, td)``
-    is called after every step with its row, before the next one (e.g. to push robots through
-    ``env.physics[i]`` once their controller reaches a mode, :class:`~b4lc_torch.perturbations.CyclicPush`).
-    ``progress``: a tqdm bar of that name over the robots whose episode has ended (None: none).
-    """
-    from tqdm.auto import tqdm
-
-    dt = policy.dt
-    env = make_env(task, num_envs=int(num_envs), seed=int(seed), control_timestep=dt,
-                   time_limit=float(time_limit), **env_kwargs)
-    max_steps = math.ceil(time_limit / dt - 1e-9) + 1 if max_steps is None else int(max_steps)
-    rows = []
-    bar = tqdm(total=int(num_envs), desc=progress, unit="robot", disable=progress is None, dynamic_ncols=True)
-    try:
-        with torch.no_grad(), torch_threads(1):
-            # One episode per robot and no auto-reset: the zero (standing) controller state is
-            # set here once, which is what the policy's primer would do at each reset.
-            td = env.reset().update(policy.state_spec(env.batch_size).zero())
-            for key, value in (inputs or {}).items():
-                td.set(key, value)
-            for _ in range(max_steps):
-                td, root = closed_loop_step(env, policy, td, inputs)
-                if on_step is not None:
-                    on_step(env, td)
-                rows.append(td if keys is None else td.select(*keys))
-                done = td.get(("next", "done"))
-                if progress is not None:  # no extra reduction per step on the training loops' path
-                    ended = int(done.sum())
-                    if ended > bar.n:  # update(0) would redraw every 0.1 s, flooding a log file
-                        bar.update(ended - bar.n)
-                if bool(done.all()):
-                    break
-                td = root
-    finally:
-        bar.close()
-        env.close()
-    return torch.stack(rows, dim=1)
+__all__ = ["EpisodeProblem", "evaluate_episodes", "run_episodes"]
 
 
 def run_episodes(controller: B4LC | str | Path = "hand_tuned", task: str = "walk", episodes: int = 10,

@@ -1,4 +1,4 @@
-"""Pushes timed from the controller's cyclic walking, for :func:`b4lc_torch.evaluation.rollout_batch`.
+"""Pushes timed from the controller's cyclic walking, for :func:`b4lc_torch.rollout.rollout_batch`.
 
 The env's own ``push_time`` counts from the reset; walking initiation (standing, weight shift and
 a first step until its heel strike) takes a different time on every robot, so a push meant for a

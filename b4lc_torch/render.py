@@ -3,34 +3,38 @@ from __future__ import annotations
 
 import imageio.v2 as imageio
 import numpy as np
-import torch
-from torchrl.envs import TransformedEnv
-from torchrl.envs.utils import step_mdp
 
-from b4lc_torch.envs import make_env
+from b4lc_torch.rollout import rollout_batch
+from suites.biped import DEFAULT_TIME_LIMIT
 
 
 def render_episode(controller, task: str = "walk", seed: int = 0, seconds: float = 8.0,
                    fps: int = 25, width: int = 480, height: int = 360, camera: str = "side",
-                   **task_kwargs) -> list[np.ndarray]:
-    """Frames (RGB ``[H, W, 3]`` uint8) of one episode of ``controller`` at ``fps``.
+                   progress: bool = False, **task_kwargs) -> list[np.ndarray]:
+    """Frames (RGB ``[H, W, 3]`` uint8) of one episode of ``controller`` at ``fps``: the closed
+    loop of :func:`~b4lc_torch.rollout.rollout_batch` with one robot, rendered every
+    ``1 / fps`` s. The episode stops early at a fall or at the task's step limit; the last frame
+    shows it. ``progress``: a tqdm bar over the frames."""
+    from tqdm.auto import tqdm
 
-    The episode stops early at a fall or at the task's step limit; the last frame shows it.
-    """
-    env = TransformedEnv(make_env(task, num_envs=1, seed=seed, **task_kwargs), controller.make_primer())
-    physics = env.base_env.physics[0]
-    every = max(1, round(1.0 / (fps * env.base_env.control_timestep)))
-    frames, td = [], env.reset()
-    with torch.no_grad():
-        for k in range(round(seconds / env.base_env.control_timestep)):
-            td = env.step(controller(td))
-            if k % every == 0:
-                frames.append(physics.render(height, width, camera_id=camera))
-            if td.get(("next", "done")).any():
-                frames.append(physics.render(height, width, camera_id=camera))
-                break
-            td = step_mdp(td)
-    env.close()
+    every = max(1, round(1.0 / (fps * controller.dt)))
+    steps = round(seconds / controller.dt)
+    frames = []
+    bar = tqdm(total=-(-steps // every), desc="frames", unit="frame", disable=not progress, dynamic_ncols=True)
+
+    def capture(env, td):
+        k = capture.steps
+        capture.steps += 1
+        if k % every == 0 or bool(td.get(("next", "done")).any()):
+            frames.append(env.physics[0].render(height, width, camera_id=camera))
+            bar.update(1)
+
+    capture.steps = 0
+    try:
+        rollout_batch(controller, task, 1, seed, time_limit=DEFAULT_TIME_LIMIT, max_steps=steps, keys=(),
+                      on_step=capture, **task_kwargs)
+    finally:
+        bar.close()
     return frames
 
 

@@ -19,7 +19,7 @@ replayed ceiling simulate the robots B4LC walks.
     (c) DMControlWrapper(suites.load(...))   one robot, stepped serially
     (d) env + controller in the loop         bench_policy: the hand-tuned B4LC, torch.compile'd and
                                              eager (--no-policy skips it), then env.step, the loop
-                                             of evaluation.rollout_batch (closed_loop_step)
+                                             of rollout.rollout_batch (closed_loop_step)
     (e) the B4LC control step alone          the compiled controller on N robots' observations
 
 Usage:  python scripts/benchmark.py --steps 64000 --sizes 1 8 32 --task walk --output bench.json
@@ -51,7 +51,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 import suites  # noqa: E402
 from b4lc_torch.envs import make_env  # noqa: E402
 from b4lc_torch.envs.batched import CONTROL_SPEC  # noqa: E402
-from b4lc_torch.evaluation import closed_loop_step, torch_threads  # noqa: E402
+from b4lc_torch.rollout import closed_loop_step, torch_threads  # noqa: E402
 
 ROLLOUT_BATCH = 32
 # Falls, stalls and the time limit switched off: dm_control auto-resets (c) and the batched env
@@ -248,7 +248,7 @@ def bench_dmcontrol(task: str, steps: int, seed: int, repeats: int) -> dict:
 
 def b4lc_factory(compile: bool):
     """The policy of row (d): the hand-tuned B4LC on the env, and the reset that adds its zero
-    (standing) state, as ``evaluation.rollout_batch`` runs it (no primer transform in the loop)."""
+    (standing) state, as ``rollout.rollout_batch`` runs it (no primer transform in the loop)."""
     def factory(env):
         from b4lc_torch.control import load_controller
         policy = load_controller("hand_tuned", compile=compile)
@@ -258,7 +258,7 @@ def b4lc_factory(compile: bool):
 
 def policy_workload(policy_factory, task: str, n: int, steps: int, seed: int) -> Workload:
     """(d) ``policy_factory(env) -> (env, policy, reset)``; the closed loop of
-    ``evaluation.rollout_batch`` (:func:`~b4lc_torch.evaluation.closed_loop_step`: the policy,
+    ``rollout.rollout_batch`` (:func:`~b4lc_torch.rollout.closed_loop_step`: the policy,
     ``env.step``, the next root), no episode ends.
 
     Throughput still counts physics steps, so that (d) / (b) at the same N is the controller's cost.

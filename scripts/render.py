@@ -31,7 +31,7 @@ def main(cfg: DictConfig) -> None:
         sys.exit(2)
     kwargs = {"max_height": cfg.max_height} if cfg.task == "rough" else {}
     frames = render_episode(controller, cfg.task, cfg.seed, cfg.seconds, cfg.fps, cfg.width,
-                            cfg.height, cfg.camera, **kwargs)
+                            cfg.height, cfg.camera, progress=True, **kwargs)
     out = to_absolute_path(cfg.output)
     os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
     save_video(frames, out, cfg.fps)

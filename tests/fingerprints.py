@@ -47,9 +47,9 @@ def rollout_digests(td) -> dict:
 
 
 def fingerprint(name: str) -> dict:
-    from b4lc_torch import evaluation as E
     from b4lc_torch.control import load_controller
     from b4lc_torch.metrics.summary import summarise
+    from b4lc_torch.rollout import rollout_batch
 
     preset, cfv, task, seed, robots, seconds, env_kwargs, params = CASES[name]
     policy = load_controller(preset, cfv=cfv)
@@ -57,7 +57,7 @@ def fingerprint(name: str) -> dict:
     if params is not None:
         inputs = {("b4lc", "motor_params"): torch.tensor(params, dtype=torch.float32)}
     kwargs = dict(env_kwargs, step_limit=30)
-    td = E.rollout_batch(policy, task, robots, seed, time_limit=seconds, inputs=inputs, **kwargs)
+    td = rollout_batch(policy, task, robots, seed, time_limit=seconds, inputs=inputs, **kwargs)
     metrics = summarise(td, seed=seed, steps=30, v_ref=policy.v_ref)["episodes"]
     return {"rollout": rollout_digests(td), "episodes": metrics}
 

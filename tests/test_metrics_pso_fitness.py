@@ -100,7 +100,7 @@ def test_fitness_eq5_weights_and_signs():
 def test_fitness_keys_are_all_the_fitness_reads():
     """rollout_batch(keys=FITNESS_KEYS) keeps what fitness() and xcom_return() read: same values."""
     from b4lc_torch.control import load_controller
-    from b4lc_torch.evaluation import rollout_batch
+    from b4lc_torch.rollout import rollout_batch
 
     policy = load_controller("hand_tuned")
     full = rollout_batch(policy, "walk", 2, 3, time_limit=1.2)

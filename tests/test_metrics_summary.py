@@ -33,7 +33,7 @@ def test_gait_report_keys_give_the_whole_episode_summary():
     """rollout_batch(keys=FITNESS_KEYS + GAIT_REPORT_KEYS) gives the same per-episode summary and
     gait term as the whole rollout (the PSO's k7 reads only these)."""
     from b4lc_torch.control import load_controller
-    from b4lc_torch.evaluation import rollout_batch
+    from b4lc_torch.rollout import rollout_batch
 
     full = rollout_batch(load_controller("hand_tuned"), "walk", 2, 5, time_limit=7, step_limit=8)
     kept = full.select(*M.FITNESS_KEYS, *M.GAIT_REPORT_KEYS)

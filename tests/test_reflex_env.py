@@ -15,7 +15,7 @@ from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control.modes import CYCLIC_WALKING
 from b4lc_torch.control.presets import load_config
 from b4lc_torch.envs import ReflexEnv, make_reflex_env
-from b4lc_torch.evaluation import rollout_batch
+from b4lc_torch.rollout import rollout_batch
 from b4lc_torch.modules import CFVNetwork, RBFBasis, make_cfv_actor
 
 ROOT = Path(__file__).resolve().parents[1]

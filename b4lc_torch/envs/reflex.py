@@ -30,14 +30,14 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from b4lc_torch.control.controller import B4LC, STATE
+from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control.modes import CYCLIC_WALKING
 from b4lc_torch.control.presets import load_config
 from b4lc_torch.control.reflexes.cfv import HeldAction
-from b4lc_torch.control.sensing import OBS_KEYS
 from b4lc_torch.envs.batched import BipedEnv
 from b4lc_torch.metrics.emrl_return import reward_from_xcom
 from b4lc_torch.metrics.episode import sample_stride
+from b4lc_torch.rollout import advance, hold_state
 
 __all__ = ["ReflexEnv", "make_reflex_env", "MAX_RESETS"]
 
@@ -116,31 +116,21 @@ class ReflexEnv(EnvBase):
         out, first = None, acting
         while True:
             td = self.controller(self._root)
-            nxt = td.get("next")
             if not first:
+                nxt = td.get("next")
                 decision = ((nxt.get(("b4lc", "cfv_clock")) == 0)
                             & (nxt.get(("b4lc", "mode")) == CYCLIC_WALKING)).squeeze(-1).numpy()
                 walking &= ~decision
             first = False
             if not walking.any():
                 return reward, self.base.step_robots(td.get("action"), walking) if out is None else out
-            out = self.base.step_robots(td.get("action"), walking)
-            moved = torch.from_numpy(walking)
-            sample = moved & torch.from_numpy(self._rows % self.stride == 0)
+            row, self._root = advance(self.base, td, walking)
+            out = row.get("next")
+            sample = torch.from_numpy(walking & (self._rows % self.stride == 0))
             r = reward_from_xcom(td.get(("b4lc", "delta_xcom")).squeeze(-1), self.reward_gain)
             reward += torch.where(sample, r, torch.zeros_like(r))
             self._rows[walking] += 1
-            self._root = self._make_root(out, self._state_where(moved, nxt.get("b4lc")))
             walking &= ~out.get("done").squeeze(-1).numpy()
-
-    def _state_where(self, mask: torch.Tensor, new: TensorDictBase) -> dict[str, torch.Tensor]:
-        """The controller state: ``new``'s for the robots of ``mask``, the root's for the others."""
-        old = self._root.get("b4lc")
-        return {k: torch.where(mask.view(-1, *[1] * (new.get(k).ndim - 1)), new.get(k), old.get(k))
-                for k in STATE}
-
-    def _make_root(self, obs: TensorDictBase, state: dict[str, torch.Tensor]) -> TensorDict:
-        return TensorDict({**{k: obs.get(k) for k in OBS_KEYS}, "b4lc": state}, batch_size=self.batch_size)
 
     def _output(self, base: TensorDictBase) -> TensorDict:
         return TensorDict({"cfv_state": self.slot.state.clone(), "walking_steps": base.get("step_count"),
@@ -164,9 +154,8 @@ class ReflexEnv(EnvBase):
                 obs = self.base._reset(TensorDict({"_reset": torch.from_numpy(mask)}, batch_size=[n]))
                 fresh = torch.from_numpy(mask)
                 zero = B4LC.state_spec(self.batch_size).zero().get("b4lc")
-                state = ({k: zero.get(k) for k in STATE} if self._root is None
-                         else self._state_where(fresh, zero))
-                self._root = self._make_root(obs, state)
+                state = zero if self._root is None else hold_state(fresh, zero, self._root.get("b4lc"))
+                self._root = obs.set("b4lc", state)
                 self.slot.action[fresh] = 0.0
                 self._rows[mask] = 0
                 _, base = self._walk(mask, acting=False)

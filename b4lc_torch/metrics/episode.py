@@ -54,7 +54,7 @@ ANKLE_COLUMNS = leg_columns(ANKLE_Y)
 
 #: The rollout entries that :func:`~b4lc_torch.metrics.pso_fitness.fitness` and
 #: :func:`~b4lc_torch.metrics.emrl_return.xcom_return` read: a rollout of only these
-#: (``evaluation.rollout_batch(keys=...)``) is cheaper to stack.
+#: (``rollout.rollout_batch(keys=...)``) is cheaper to stack.
 FITNESS_KEYS = ("time", ("next", "time"), ("next", "done"), ("next", "terminated"),
                 ("next", "step_count"), ("next", "b4lc", "mode"), "com_vel", ("b4lc", "delta_xcom"),
                 ("b4lc", "lock_hip_torque"), "action")

@@ -43,7 +43,7 @@ from b4lc_torch.checkpoints import save_checkpoint
 from b4lc_torch.control.reflexes.cfv import CFVSlot, cfv_layout, load_cfv_checkpoint
 from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control.presets import load_config, preset_names
-from b4lc_torch.evaluation import rollout_batch
+from b4lc_torch.rollout import rollout_batch
 from b4lc_torch.modules.cfv import CFVNetwork, RBFBasis
 from b4lc_torch.objectives.emrl import EMRLLoss
 from b4lc_torch.trainers.base import (

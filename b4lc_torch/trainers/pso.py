@@ -43,7 +43,7 @@ from b4lc_torch.checkpoints import save_checkpoint
 from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control.motor_patterns import PARAM_NAMES
 from b4lc_torch.control.presets import load_config, write_preset
-from b4lc_torch.evaluation import rollout_batch
+from b4lc_torch.rollout import rollout_batch
 from b4lc_torch.metrics.summary import episode_walk_violations
 from b4lc_torch.optim.pso import PAPER_BOUNDS, ParticleSwarm, SwitchInertia
 from b4lc_torch.trainers.base import (

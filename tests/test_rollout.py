@@ -4,7 +4,7 @@
 def test_rollout_progress_bar_counts_the_robots_whose_episode_ended(capsys):
     """rollout_batch(progress=name) draws a bar of that name that ends at every robot; none without."""
     from b4lc_torch.control import load_controller
-    from b4lc_torch.evaluation import rollout_batch
+    from b4lc_torch.rollout import rollout_batch
 
     policy = load_controller("hand_tuned")
     rollout_batch(policy, "walk", 2, 3, time_limit=0.2)
