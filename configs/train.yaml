@@ -1,8 +1,11 @@
-# Training entry point: `python scripts/train.py [trainer=pso|emrl|ppo] [key=value ...]`.
+# Training entry point: `python scripts/train.py [trainer=pso|emrl|ppo] [experiment=<name>] [key=value ...]`.
 # PSO of the motor patterns (Sec. III-B/C, V-A, Fig. 6), then EM-RL of the CFV reflexes (Sec. IV, V-B, Fig. 7).
+# The trainer defaults are the paper's protocol; experiment=<name> (configs/experiment/<name>.yaml)
+# sets the recipe of a shipped artefact on top of them; the run records its name (config.experiment).
 defaults:
   - trainer: pso
   - _self_
+  - optional experiment: null       # after _self_: an overlay's keys win over the ones below
 
 seed: 0                                   # run seed: PSO swarm / EM-RL exploration, env seeds per iteration
 run_dir: outputs/${trainer.name}/seed${seed}   # CSV logs, checkpoint.pt, figures, optimized.yaml (relative to the cwd)

@@ -78,9 +78,18 @@ def test_ppo_resume_refuses_changed_settings(ppo_run):
     (["trainer=ppo", "trainer.sigma_init=20"], r"trainer\.sigma_init"),
     (["trainer=ppo", "trainer.gamma=1.5"], r"trainer\.gamma"),
     (["trainer=ppo", "trainer.critic_cells=[0]"], r"trainer\.critic_cells"),
-    (["trainer=ppo", "+trainer.bogus=1"], r"trainer\.bogus"),
+    (["trainer=ppo", "trainer.max_torque=null"], r"trainer\.max_torque"),
 ])
 def test_bad_ppo_config_fails_before_simulating(tmp_path, overrides, key):
     with pytest.raises(ConfigError, match=key):
         make_trainer(make_cfg(tmp_path / "run", *overrides))
     assert not (tmp_path / "run" / "checkpoint.pt").exists()
+
+
+def test_unknown_ppo_key_fails_at_compose_and_in_make_trainer(tmp_path):
+    with pytest.raises(Exception, match="bogus"):
+        make_cfg(tmp_path / "run", "trainer=ppo", "trainer.bogus=1")
+    with pytest.raises(ConfigError, match=r"^trainer\.bogus: "):  # forced in with +: the trainer refuses it
+        make_trainer(make_cfg(tmp_path / "run", "trainer=ppo", "+trainer.bogus=1"))
+    with pytest.raises(ConfigError, match=r"^trainer\.bogus: "):
+        make_trainer({"run_dir": str(tmp_path / "run"), "trainer": {"name": "ppo", "bogus": 1}})

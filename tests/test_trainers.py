@@ -23,7 +23,7 @@ from b4lc_torch.checkpoints import CheckpointError, CFVSlot, load_cfv_checkpoint
 from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control.presets import load_config, preset_path
 from b4lc_torch.trainers import ConfigError, make_trainer
-from b4lc_torch.trainers import emrl as emrl_mod
+from b4lc_torch.trainers import cfv_problem
 from b4lc_torch.trainers import pso as pso_mod
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -32,12 +32,11 @@ TINY = 0.3  # s of simulated time per episode: the robot is still standing
 
 PSO_TINY = ["trainer=pso", "trainer.n_particles=4", f"trainer.time_limit={TINY}",
             "trainer.base_controller=hand_tuned", "trainer.workers=1"]
-# The paper's protocol (raw returns, one terrain per exploration, best sigma of all episodes).
+# The paper's protocol (the defaults: raw returns, one terrain per exploration, best sigma of all
+# episodes, the ankle alone) with two explorations per update.
 EMRL_TINY = ["trainer=emrl", "trainer.K=2", "trainer.episodes=4", f"trainer.time_limit={TINY}",
              "trainer.base_controller=hand_tuned", "trainer.eval_every=1", "trainer.num_best=3",
-             "trainer.workers=1", "trainer.terrains=1", "trainer.common_terrain=false",
-             "trainer.memory_updates=null", "trainer.eval_episodes=1", "trainer.placement_scale=null",
-             "trainer.clearance_scale=null"]
+             "trainer.eval_episodes=1"]
 
 
 def make_cfg(run_dir: Path, *overrides: str, logger: str = "none"):
@@ -84,7 +83,7 @@ def test_pso_run_writes_outputs(pso_run):
     assert {k: v for k, v in preset.items() if k != "motor_patterns"} == \
         {k: v for k, v in base.items() if k != "motor_patterns"}
     assert float(summary["best_fitness"]) == pytest.approx(float(rows[-1]["best_so_far"]), rel=1e-12)
-    lo, hi = trainer.settings.lower, trainer.settings.upper
+    lo, hi = trainer.settings.bounds.lower, trainer.settings.bounds.upper
     assert all(l <= x <= h for x, l, h in zip(best, lo, hi))
 
 
@@ -273,29 +272,8 @@ def test_emrl_clearance_output_is_the_third_and_needs_the_placement(tmp_path):
         make_trainer(make_cfg(tmp_path / "bad", *tiny, "trainer.placement_scale=null", "trainer.clearance_scale=0.02"))
 
 
-def test_emrl_hip_clearance_output_is_the_fourth_and_needs_the_knee_clearance(tmp_path):
-    """trainer.hip_clearance_scale adds a fourth output (swing thigh flexion) after the knee's,
-    with its own scale and clamp; without the knee's, or without its clamp, it is a one-line error."""
-    from b4lc_torch.trainers.emrl import EMRLSettings
-
-    def settings(*overrides):  # the settings alone: no env is built
-        return EMRLSettings.from_config(make_cfg(tmp_path, *overrides).trainer)
-
-    net = settings("trainer=emrl", "trainer.hip_clearance_scale=0.01", "trainer.max_hip_clearance=0.3").network(0)
-    assert net.n_outputs == 4 and net.theta.shape == (4 * net.n_features,)
-    assert net.output_scale == (1.0, 0.004, 0.06, 0.01) and net.max_torque == (60.0, 0.2, 0.5, 0.3)
-    with torch.no_grad():
-        net.theta[3 * net.n_features:] = 100.0  # 1 rad before the clamp
-    out = net(torch.zeros(2, 2, 3))
-    assert out[..., 3].flatten().tolist() == pytest.approx([0.3] * 4)
-    with pytest.raises(ConfigError, match="trainer.hip_clearance_scale: needs trainer.clearance_scale"):
-        settings("trainer=emrl", "trainer.clearance_scale=null", "trainer.hip_clearance_scale=0.01")
-    with pytest.raises(ConfigError, match="trainer.max_hip_clearance: must be a finite number"):
-        settings("trainer=emrl", "trainer.hip_clearance_scale=0.01")  # its clamp is not left to a default
-
-
 def test_emrl_return_per_step_setting(tmp_path):
-    """trainer.return_per=step (the default) scores the explorations by xcom_return_per_step,
+    """trainer.return_per=step (beyond the paper) scores the explorations by xcom_return_per_step,
     time by Eq. (11)'s xcom_return; another value is a one-line error naming the setting."""
     from b4lc_torch import fitness as F
 
@@ -345,10 +323,10 @@ def test_emrl_base_controller_fallback(monkeypatch, tmp_path, caplog):
     shutil.copy(preset_path("hand_tuned"), tmp_path)
     monkeypatch.setattr("b4lc_torch.control.presets.PRESET_DIR", tmp_path)  # no optimized.yaml there
     with caplog.at_level("INFO", logger="b4lc_torch.train"):
-        assert emrl_mod.resolve_base_controller("optimized") == "hand_tuned"
+        assert cfv_problem.resolve_base_controller("optimized") == "hand_tuned"
     assert "falling back to hand_tuned" in caplog.text
     (tmp_path / "optimized.yaml").write_text("x: 1\n")
-    assert emrl_mod.resolve_base_controller("optimized") == "optimized"
+    assert cfv_problem.resolve_base_controller("optimized") == "optimized"
 
 
 # ------------------------------------------------------------------------ config checks
@@ -368,7 +346,6 @@ def no_simulation(monkeypatch):
     (["trainer=pso", "trainer.time_limit=-1"], r"trainer\.time_limit"),
     (["trainer=pso", "trainer.bound_handling=wrap"], r"trainer\.bound_handling"),
     (["trainer=pso", "trainer.base_controller=nope"], r"trainer\.base_controller"),
-    (["trainer=pso", "+trainer.n_particle=3"], r"trainer\.n_particle: unknown"),
     (["trainer=pso", "logger=wandb"], r"^logger"),
     (["trainer=emrl", "trainer.K=0"], r"trainer\.K"),
     (["trainer=emrl", "trainer.K=3", "trainer.episodes=4"], r"trainer\.episodes: must be a multiple"),
@@ -448,16 +425,18 @@ def test_plot_script_redraws(pso_run, emrl_run):
 
 
 def test_train_cli_end_to_end(tmp_path):
+    """An experiment overlay with overrides on top; the checkpoint records the experiment."""
     run_dir = tmp_path / "cli"
-    cmd = [sys.executable, str(ROOT / "scripts" / "train.py"), "trainer=pso", "trainer.iterations=1",
-           "trainer.n_particles=2", "trainer.time_limit=0.2", "compile=false", f"run_dir={run_dir}",
-           "progress=false",
-           "logger=csv"]
+    cmd = [sys.executable, str(ROOT / "scripts" / "train.py"), "experiment=pso_heel", "trainer.iterations=1",
+           "trainer.n_particles=2", "trainer.time_limit=0.2", "trainer.final_validation=1", "compile=false",
+           f"run_dir={run_dir}", "progress=false", "logger=csv"]
     res = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr[-3000:]
     for name in ("pso.csv", "checkpoint.pt", "fig6_pso.png", "optimized.yaml", ".hydra/config.yaml"):
         assert (run_dir / name).is_file(), name
-    assert torch.load(run_dir / "checkpoint.pt")["config"]["trainer"]["n_particles"] == 2
+    config = torch.load(run_dir / "checkpoint.pt")["config"]
+    assert config["trainer"]["n_particles"] == 2 and config["trainer"]["k6"] == 5000  # pso_heel's
+    assert config["experiment"] == "pso_heel"
     assert yaml.safe_load((run_dir / "optimized.yaml").read_text())["motor_patterns"]["params"]
 
 
@@ -468,27 +447,92 @@ def test_train_cli_config_error_is_printed_once(tmp_path):
     assert bad.returncode == 2
     assert "config error: trainer.n_particles" in bad.stderr
     assert (bad.stdout + bad.stderr).count("trainer.n_particles") == 1, bad.stdout + bad.stderr
+    unknown = subprocess.run([sys.executable, str(ROOT / "scripts" / "train.py"), "trainer=pso",
+                              "trainer.n_partcle=3", f"run_dir={tmp_path / 'bad2'}"],
+                             cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert unknown.returncode != 0 and "trainer.n_partcle" in unknown.stderr  # the schema, at compose
 
 
 def test_default_configs_match_paper(tmp_path, no_simulation):
-    pso = make_trainer(make_cfg(tmp_path / "p", "trainer=pso"))
-    s = pso.settings
+    """trainer=pso and trainer=emrl are the paper's protocol (Sec. V-A, V-B)."""
+    s = make_trainer(make_cfg(tmp_path / "p", "trainer=pso")).settings
     assert (s.n_particles, s.iterations, s.switch_iteration, s.steps, s.v_ref) == (20, 200, 160, 30, 1.2)
-    assert (s.w_global, s.w_local) == (0.9, 0.4)
-    assert list(s.lower) == list(pso_mod.PAPER_BOUNDS.lower) and list(s.upper) == list(pso_mod.PAPER_BOUNDS.upper)
-    # EM-RL defaults: the shipped run (30 steps end an episode, as the paper); the paper's
-    # protocol is the documented override set of emrl.yaml's header.
+    assert (s.w_global, s.w_local, s.episodes_per_particle, s.final_validation) == (0.9, 0.4, 1, 0)
+    assert (s.k5, s.k6, s.k7) == (0.0, 0.0, 0.0)  # Eq. (5) alone
+    assert s.bounds.lower == pso_mod.PAPER_BOUNDS.lower and s.bounds.upper == pso_mod.PAPER_BOUNDS.upper
     em = make_trainer(make_cfg(tmp_path / "e", "trainer=emrl")).settings
-    assert (em.episodes, em.K, em.num_best, em.steps, em.max_height, em.memory_updates, em.n_outputs,
-            em.return_per) == (240, 8, 20, 30, 0.09, 4, 3, "step")
-    paper = make_trainer(make_cfg(tmp_path / "e1", "trainer=emrl", "trainer.K=1", "trainer.terrains=1",
-                                  "trainer.common_terrain=false", "trainer.memory_updates=null",
-                                  "trainer.num_best=10", "trainer.max_height=0.04", "trainer.placement_scale=null",
-                                  "trainer.clearance_scale=null", "trainer.return_per=time")).settings
-    assert (paper.K, paper.terrains, paper.common_terrain, paper.memory_updates, paper.num_best,
-            paper.max_height, paper.n_outputs, paper.return_per) == (1, 1, False, None, 10, 0.04, 1, "time")
+    assert (em.K, em.terrains, em.common_terrain, em.memory_updates, em.num_best) == (1, 1, False, None, 10)
+    assert (em.n_outputs, em.return_per, em.max_height, em.steps, em.base_controller) == \
+        (1, "time", 0.04, 30, "optimized")
+    assert em.init_std > 0  # theta_0 "initialized randomly"
     with initialize_config_dir(config_dir=str(CONFIGS), version_base=None):
         assert compose("train", overrides=["trainer=emrl"]).run_dir == "outputs/emrl/seed0"
+
+
+#: Settings of a shipped checkpoint that are no longer settings, with the behaviour the code has now.
+REMOVED_SETTINGS = {"relative_to": "explorations", "max_episodes": None}
+
+
+@pytest.mark.parametrize("experiment, checkpoint", [("emrl_rough9cm", "cfv_rough.pt"),
+                                                    ("emrl_quick10cm", "cfv_rough_quick.pt")])
+def test_experiment_composes_to_the_settings_of_its_checkpoint(experiment, checkpoint):
+    """configs/experiment/<name>.yaml over the paper's defaults gives the settings stored in the
+    shipped checkpoint (cfv_rough_quick.pt's preset was named hand_tuned when it was trained: the
+    controller it stores is today's hand_tuned_quick)."""
+    from b4lc_torch.trainers.settings import EMRLSettings, as_dict, load_settings
+
+    with initialize_config_dir(config_dir=str(CONFIGS), version_base=None):
+        cfg = compose("train", overrides=[f"experiment={experiment}"])
+    ck = load_checkpoint(ROOT / "checkpoints" / checkpoint, "emrl")
+    stored = dict(ck["config"]["trainer"])
+    for key, now in REMOVED_SETTINGS.items():
+        assert stored.pop(key) == now, key
+    composed = as_dict(load_settings(EMRLSettings, cfg.trainer))
+    if checkpoint == "cfv_rough_quick.pt":
+        assert ck["controller_config"] == load_config(composed["base_controller"]) == load_config("hand_tuned_quick")
+        stored["base_controller"] = composed["base_controller"]
+    assert {k: v for k, v in composed.items() if k in stored} == stored
+    # a key absent from the stored settings is one the shipped run did not use
+    assert {k: composed[k] for k in composed if k not in stored} in (
+        {}, {"return_per": "time", "clearance_scale": None, "max_clearance": 0.5})
+    assert cfg.seed == ck["config"]["seed"] == 0
+
+
+def test_every_experiment_composes(no_simulation, tmp_path):
+    for path in sorted((CONFIGS / "experiment").glob("*.yaml")):
+        make_trainer(make_cfg(tmp_path / path.stem, f"experiment={path.stem}"))
+
+
+@pytest.mark.parametrize("section, key", [({"n_partcle": 3}, "trainer.n_partcle"),
+                                          ({"rbf": {"width": 1.0}}, "trainer.rbf.width"),
+                                          ({"hip_clearance_scale": 0.02}, "trainer.hip_clearance_scale")])
+def test_unknown_trainer_key_is_a_one_line_error_naming_it(tmp_path, no_simulation, section, key):
+    name = "pso" if "n_partcle" in section else "emrl"
+    cfg = {"run_dir": str(tmp_path / "run"), "trainer": {"name": name, **section}}
+    with pytest.raises(ConfigError) as err:
+        make_trainer(cfg)
+    assert str(err.value).startswith(f"{key}: ") and "\n" not in str(err.value)
+    with initialize_config_dir(config_dir=str(CONFIGS), version_base=None):  # the schema, at compose
+        with pytest.raises(Exception, match=key.split(".")[-1]):
+            compose("train", overrides=[f"trainer={name}", f"{key}=1"])
+
+
+def test_wrong_type_is_a_one_line_error_naming_the_key(tmp_path, no_simulation):
+    cfg = {"run_dir": str(tmp_path / "run"), "trainer": {"name": "emrl", "K": "eight"}}
+    with pytest.raises(ConfigError, match=r"^trainer\.K: Value 'eight' of type 'str' could not be converted"):
+        make_trainer(cfg)
+    with initialize_config_dir(config_dir=str(CONFIGS), version_base=None):
+        with pytest.raises(Exception, match="trainer.common_terrain"):
+            compose("train", overrides=["trainer=emrl", "trainer.common_terrain=maybe"])
+
+
+def test_resume_check_follows_the_mutable_fields():
+    from b4lc_torch.trainers.settings import EMRLSettings, PPOSettings, PSOSettings, mutable_keys
+
+    assert {"episodes", "eval_every", "workers", "backend"} <= mutable_keys(EMRLSettings)
+    assert not {"K", "num_best", "rbf", "max_height"} & mutable_keys(EMRLSettings)
+    assert {"iterations", "export_preset", "final_validation"} <= mutable_keys(PSOSettings)
+    assert "frames" in mutable_keys(PPOSettings) and "actor_lr" not in mutable_keys(PPOSettings)
 
 
 def test_emrl_stops_at_convergence(tmp_path):
@@ -543,17 +587,6 @@ def test_pso_reevaluation_episodes_follow_the_particles():
     torch.testing.assert_close(best_f, alone["fitness"][2:].to(torch.float64))
 
 
-def test_pso_trainer_reevaluates_the_global_best(tmp_path):
-    trainer = make_trainer(make_cfg(tmp_path / "r", *PSO_TINY, "trainer.iterations=3",
-                                    "trainer.reevaluate_best=2"))
-    trainer.train()
-    rows = read_rows(tmp_path / "r" / "pso.csv")
-    assert [int(r["best_evaluations"]) for r in rows][0] == 1   # iteration 0: nothing to re-run
-    holder = trainer.searcher.best_particle()
-    assert int(trainer.searcher.swarm["best_count"][holder]) == int(rows[-1]["best_evaluations"])
-    assert trainer.searcher.best_evaluations == int(rows[-1]["best_evaluations"])
-
-
 def test_emrl_density_reaches_the_terrain(tmp_path, monkeypatch):
     """trainer.density: the structures per m² of every training episode's ground."""
     seen = []
@@ -571,22 +604,17 @@ def test_emrl_density_reaches_the_terrain(tmp_path, monkeypatch):
 
 
 def test_emrl_memory_window_reaches_the_loss(tmp_path):
-    default = [o for o in EMRL_TINY if not o.startswith("trainer.memory_updates")]
-    assert make_trainer(make_cfg(tmp_path / "w", *default)).loss.memory_updates == 4  # emrl.yaml
-    assert make_trainer(make_cfg(tmp_path / "all", *EMRL_TINY)).loss.memory_updates is None
+    assert make_trainer(make_cfg(tmp_path / "w", *EMRL_TINY, "trainer.memory_updates=4")).loss.memory_updates == 4
+    assert make_trainer(make_cfg(tmp_path / "all", *EMRL_TINY)).loss.memory_updates is None  # the paper
 
 
-@pytest.mark.parametrize("relative_to", ["mean_policy", "explorations"])
 @pytest.mark.parametrize("terrains", [1, 2])
-def test_emrl_common_terrain_relative_returns(tmp_path, terrains, relative_to):
-    """common_terrain: K explorations (+ the mean policy) on the same M terrains, each return
-    relative to the mean policy's, or to the mean of the K explorations', on its terrain,
-    averaged over the M terrains."""
-    overrides = [o for o in EMRL_TINY
-                 if not o.startswith(("trainer.episodes", "trainer.common_terrain", "trainer.terrains"))]
+def test_emrl_common_terrain_relative_returns(tmp_path, terrains):
+    """common_terrain: the K explorations on the same M terrains, each return relative to the
+    mean of the K explorations' on its terrain, averaged over the M terrains."""
+    overrides = [o for o in EMRL_TINY if not o.startswith("trainer.episodes")]
     trainer = make_trainer(make_cfg(tmp_path / "t", *overrides, "trainer.episodes=2",
-                                    "trainer.common_terrain=true", f"trainer.terrains={terrains}",
-                                    f"trainer.relative_to={relative_to}"))
+                                    "trainer.common_terrain=true", f"trainer.terrains={terrains}"))
     calls = []
     run = trainer.problem.run
 
@@ -599,26 +627,18 @@ def test_emrl_common_terrain_relative_returns(tmp_path, terrains, relative_to):
     theta_k = trainer.loss.explore(2)
     res = trainer.run_explorations(theta_k, 0)
     theta, seed, terrain, out = calls[0]
-    m, runs = terrains, 3 if relative_to == "mean_policy" else 2
-    assert theta.shape[0] == runs * m  # K=2 (+ the mean policy), each on M terrains
-    assert torch.equal(theta[::m][:2], theta_k)
-    assert torch.equal(terrain, (seed + torch.arange(m)).repeat(runs))
-    ret = out["return"].view(runs, m)
-    if relative_to == "mean_policy":
-        assert torch.equal(theta[-1], trainer.net.theta.detach())
-        torch.testing.assert_close(res["return"], (ret[:2] / ret[2]).mean(1))
-    else:
-        torch.testing.assert_close(res["return"], (ret / ret.mean(0)).mean(1))
-    torch.testing.assert_close(res["raw_return"], ret[:2].mean(1))  # Eq. (11), for Fig. 7
+    m = terrains
+    assert theta.shape[0] == 2 * m  # K=2, each on M terrains
+    assert torch.equal(theta[::m], theta_k)
+    assert torch.equal(terrain, (seed + torch.arange(m)).repeat(2))
+    ret = out["return"].view(2, m)
+    torch.testing.assert_close(res["return"], (ret / ret.mean(0)).mean(1))
+    torch.testing.assert_close(res["raw_return"], ret.mean(1))  # Eq. (11), for Fig. 7
     assert res.batch_size == (2,)
     trainer.problem.run = run
     trainer.step()
     assert trainer.loss.num_episodes == 2
     assert torch.isfinite(trainer.loss.memory["episode_return"]).all()
-    with pytest.raises(Exception, match="common_terrain"):
-        make_trainer(make_cfg(tmp_path / "bad", *overrides, "trainer.common_terrain=3"))
-    with pytest.raises(Exception, match="relative_to"):
-        make_trainer(make_cfg(tmp_path / "bad2", *overrides, "trainer.relative_to=median"))
 
 
 def test_pso_final_validation_picks_the_best_mean(tmp_path):
@@ -658,7 +678,7 @@ def test_mean_policy_evaluation_reuses_its_terrains(emrl_run):
     (also the run's own last evaluation) and Fig. 7's curve follows theta."""
     _, trainer, _ = emrl_run
     n, theta = trainer.settings.eval_episodes, trainer.net.theta
-    first = emrl_mod.mean_policy_row(trainer.problem, trainer.seed, n, theta)
-    assert emrl_mod.mean_policy_row(trainer.problem, trainer.seed, n, theta) == first
+    first = cfv_problem.mean_policy_row(trainer.problem, trainer.seed, n, theta)
+    assert cfv_problem.mean_policy_row(trainer.problem, trainer.seed, n, theta) == first
     last = read_rows(trainer.run_dir / "emrl_eval.csv")[-1]  # the final theta, logged by the run
     assert float(last["return"]) == pytest.approx(first["return"])

@@ -1,18 +1,26 @@
 """Trainers of the paper's learning unit: PSO of the motor patterns (:mod:`.pso`, Fig. 6) and
 EM-RL of the CFV reflexes (:mod:`.emrl`, Fig. 7); beside them, PPO of the CFV reflexes with stock
-TorchRL parts (:mod:`.ppo`). Entry point: ``scripts/train.py`` (Hydra).
+TorchRL parts (:mod:`.ppo`). EM-RL and PPO share the CFV problem (:mod:`.cfv_problem`); all three
+share the run skeleton (:mod:`.base`) and take their settings from the dataclasses of
+:mod:`.settings`. Entry point: ``scripts/train.py`` (Hydra).
 
-:func:`make_trainer` / :func:`train` pick the trainer by ``cfg.trainer.name``.
+:func:`make_trainer` / :func:`train` pick the trainer by ``cfg.trainer.name``. Importing this
+package stores the settings schemas in Hydra's ConfigStore (:func:`.settings.register_configs`),
+which ``configs/trainer/*.yaml`` name in their ``defaults``.
 """
 from __future__ import annotations
 
+import importlib
 from typing import Any
 
-from b4lc_torch.trainers.base import ConfigError
+from b4lc_torch.trainers.settings import SETTINGS, ConfigError, register_configs
 
-__all__ = ["ConfigError", "TRAINER_NAMES", "make_trainer", "train"]
+__all__ = ["ConfigError", "TRAINER_NAMES", "make_trainer", "register_configs", "train"]
 
-TRAINER_NAMES = ("pso", "emrl", "ppo")
+TRAINER_NAMES = tuple(SETTINGS)
+_CLASSES = {"pso": "PSOTrainer", "emrl": "EMRLTrainer", "ppo": "PPOTrainer"}
+
+register_configs()
 
 
 def make_trainer(cfg: Any):
@@ -21,19 +29,10 @@ def make_trainer(cfg: Any):
         name = cfg["trainer"]["name"]
     except (KeyError, TypeError):
         raise ConfigError(f"trainer.name: missing (expected one of {list(TRAINER_NAMES)})") from None
-    if name == "pso":
-        from b4lc_torch.trainers.pso import PSOTrainer
-
-        return PSOTrainer(cfg)
-    if name == "emrl":
-        from b4lc_torch.trainers.emrl import EMRLTrainer
-
-        return EMRLTrainer(cfg)
-    if name == "ppo":
-        from b4lc_torch.trainers.ppo import PPOTrainer
-
-        return PPOTrainer(cfg)
-    raise ConfigError(f"trainer.name: must be one of {list(TRAINER_NAMES)}, got {name!r}")
+    if name not in _CLASSES:
+        raise ConfigError(f"trainer.name: must be one of {list(TRAINER_NAMES)}, got {name!r}")
+    module = importlib.import_module(f"b4lc_torch.trainers.{name}")
+    return getattr(module, _CLASSES[name])(cfg)
 
 
 def train(cfg: Any) -> dict:

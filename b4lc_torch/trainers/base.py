@@ -1,7 +1,11 @@
-"""Pieces shared by the PSO and EM-RL trainers: config checks, run logging, run folders.
+"""What every trainer shares: the run folder and its resume check, run logging, atomic
+checkpoints, the progress-bar loop and the end of a run.
 
-* :class:`ConfigError` and the ``check_*`` helpers validate a trainer config **before any
-  simulation runs** and name the offending key (``trainer.n_particles: ...``).
+* :class:`Trainer` is the skeleton: ``__init__`` checks the config (:mod:`.settings`), opens the
+  run folder (a resumed run must have the saved settings but the mutable ones) and builds the
+  trainer's own parts (:meth:`Trainer.build`); :meth:`Trainer.train` runs :meth:`Trainer.step`
+  until :meth:`Trainer.done`, checkpointing after each step, then calls :meth:`Trainer.finish`.
+  A trainer (PSO, EM-RL, PPO) writes only what is its own.
 * :class:`RunLogger` is the logger side of the problem / searcher / logger split (EvoTorch
   style): it receives one status dict per record and writes it to a CSV table in the run folder
   (the authoritative log, rebuilt from the checkpoint on resume, read by the plots) and mirrors
@@ -14,167 +18,181 @@ import csv
 import importlib.util
 import logging
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
-from b4lc_torch.checkpoints import load_checkpoint, to_plain
-from b4lc_torch.control.presets import PRESET_SUFFIXES, preset_path
-from b4lc_torch.workers import check_ray_address
+from b4lc_torch.checkpoints import load_checkpoint, save_checkpoint, to_plain
+from b4lc_torch.control.presets import PRESET_SUFFIXES, load_config, preset_path
+from b4lc_torch.trainers.settings import ConfigError, RunSettings, as_dict, load_settings, mutable_keys
 
 log = logging.getLogger("b4lc_torch.train")
 
 CHECKPOINT_NAME = "checkpoint.pt"
-#: Top-level (non-trainer) keys of a training config and their defaults.
-RUN_DEFAULTS = {"seed": 0, "run_dir": None, "resume": False, "overwrite": False,
-                "logger": "auto", "progress": True, "compile": False, "ray": {"address": None}}
-LOGGER_TYPES = ("auto", "tensorboard", "csv", "none")
 
 
-class ConfigError(ValueError):
-    """A bad training setting; the message names the key (``trainer.n_particles: ...``)."""
-
-
-# ------------------------------------------------------------------------------ checks
-def _fail(key: str, what: str, value: Any) -> None:
-    raise ConfigError(f"{key}: {what}, got {value!r}")
-
-
-def check_int(cfg: Mapping, key: str, prefix: str = "trainer", *, ge: int | None = None) -> int:
-    v = cfg.get(key)
-    name = f"{prefix}.{key}" if prefix else key
-    if isinstance(v, bool) or not isinstance(v, int):
-        _fail(name, "must be an integer" + ("" if ge is None else f" >= {ge}"), v)
-    if ge is not None and v < ge:
-        _fail(name, f"must be >= {ge}", v)
-    return int(v)
-
-
-def check_float(cfg: Mapping, key: str, prefix: str = "trainer", *, ge: float | None = None,
-                gt: float | None = None, le: float | None = None, none_ok: bool = False) -> float | None:
-    v = cfg.get(key)
-    name = f"{prefix}.{key}" if prefix else key
-    if v is None and none_ok:
-        return None
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        _fail(name, "must be a finite number", v)
-    v = float(v)
-    if ge is not None and v < ge:
-        _fail(name, f"must be >= {ge}", v)
-    if gt is not None and v <= gt:
-        _fail(name, f"must be > {gt}", v)
-    if le is not None and v > le:
-        _fail(name, f"must be <= {le}", v)
-    return v
-
-
-def check_choice(cfg: Mapping, key: str, choices: Iterable[str], prefix: str = "trainer") -> str:
-    v = cfg.get(key)
-    choices = tuple(choices)
-    if v not in choices:
-        _fail(f"{prefix}.{key}" if prefix else key, f"must be one of {list(choices)}", v)
-    return v
-
-
-def check_floats(cfg: Mapping, key: str, n: int | None, prefix: str = "trainer") -> list[float]:
-    v = cfg.get(key)
-    name = f"{prefix}.{key}" if prefix else key
-    if not isinstance(v, Sequence) or isinstance(v, str):
-        _fail(name, "must be a list of numbers", v)
-    if n is not None and len(v) != n:
-        _fail(name, f"must have {n} entries", list(v))
-    out = []
-    for x in v:
-        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-            _fail(name, "must hold finite numbers only", list(v))
-        out.append(float(x))
-    return out
-
-
-def check_keys(cfg: Mapping, allowed: Iterable[str], prefix: str = "trainer") -> None:
-    """Reject unknown keys (typos) by name."""
-    unknown = sorted(set(cfg) - set(allowed))
-    if unknown:
-        raise ConfigError(f"{prefix}.{unknown[0]}: unknown setting (known: {sorted(allowed)})")
-
-
-def split_config(cfg: Any, trainer_keys: Iterable[str], name: str) -> tuple[dict, dict]:
-    """Plain ``(run settings, trainer settings)`` of a full training config.
-
-    ``cfg`` is a ``DictConfig`` or mapping with the top-level keys of :data:`RUN_DEFAULTS`
-    and a ``trainer`` section; missing run keys take their defaults.
-    """
+# ------------------------------------------------------------------------------ run folder
+def split_config(cfg: Any, settings_class: type) -> tuple[RunSettings, Any]:
+    """``(run settings, trainer settings)`` of a full training config (a ``DictConfig`` or a
+    mapping with the top-level keys of :class:`RunSettings` and a ``trainer`` section)."""
     cfg = to_plain(cfg, "config")
     if not isinstance(cfg, dict) or not isinstance(cfg.get("trainer"), dict):
         raise ConfigError("trainer: the config needs a 'trainer' section")
-    run = {**RUN_DEFAULTS, **{k: v for k, v in cfg.items() if k != "trainer"}}
-    check_keys({k: v for k, v in run.items()}, list(RUN_DEFAULTS), prefix="")
-    check_int(run, "seed", prefix="", ge=0)
-    if not isinstance(run["run_dir"], str) or not run["run_dir"]:
-        _fail("run_dir", "must be a folder path", run["run_dir"])
-    for key in ("resume", "overwrite", "progress", "compile"):
-        if not isinstance(run[key], bool):
-            _fail(key, "must be true or false", run[key])
-    check_choice(run, "logger", LOGGER_TYPES, prefix="")
-    if not isinstance(run["ray"], dict) or set(run["ray"]) - {"address"}:
-        _fail("ray", "must be a section with one key, address", run["ray"])
-    try:
-        check_ray_address(run["ray"].get("address"))
-    except ValueError as e:
-        raise ConfigError(str(e)) from None
-    run["ray"] = {"address": run["ray"].get("address")}
-    trainer = dict(cfg["trainer"])
-    if trainer.get("name") != name:
-        _fail("trainer.name", f"must be {name!r} for this trainer", trainer.get("name"))
-    check_keys(trainer, trainer_keys)
-    return run, trainer
+    section = cfg.pop("trainer")
+    return load_settings(RunSettings, cfg, prefix=""), load_settings(settings_class, section)
 
 
-def prepare_run_dir(run: Mapping) -> tuple[Path, Path | None]:
+def prepare_run_dir(run: RunSettings) -> tuple[Path, Path | None]:
     """``(run_dir, checkpoint to resume or None)``; refuses to clobber a finished or running
     run unless ``resume`` or ``overwrite`` is set."""
-    run_dir = Path(run["run_dir"])
+    run_dir = Path(run.run_dir)
     ck = run_dir / CHECKPOINT_NAME
-    if run["resume"]:
+    if run.resume:
         if not ck.is_file():
             raise ConfigError(f"resume: true but there is no checkpoint at {ck}")
         return run_dir, ck
-    if ck.exists() and not run["overwrite"]:
+    if ck.exists() and not run.overwrite:
         raise ConfigError(f"run_dir: {run_dir} already holds a checkpoint; pass resume=true to "
                           f"continue it or overwrite=true to start over")
     return run_dir, None
 
 
-def check_resume_config(saved: Mapping, current: Mapping, mutable: Iterable[str]) -> None:
+def check_resume_config(saved: Mapping, current: Mapping, mutable: set[str]) -> None:
     """A resumed run must use the saved trainer settings except the ``mutable`` ones
     (e.g. the iteration budget)."""
-    mutable = set(mutable)
-    keys = sorted((set(saved) | set(current)) - mutable)
-    for k in keys:
+    for k in sorted((set(saved) | set(current)) - mutable):
         if saved.get(k) != current.get(k):
             raise ConfigError(f"trainer.{k}: resumed run was started with {saved.get(k)!r}, "
                               f"got {current.get(k)!r} (only {sorted(mutable)} may change on resume)")
 
 
-def open_run(cfg: Any, trainer_keys: Iterable[str], kind: str, mutable: Iterable[str]):
-    """Common start of a trainer: ``(run, trainer, seed, run_dir, checkpoint or None)``.
+def open_run(cfg: Any, kind: str, settings_class: type) -> tuple[RunSettings, Any, dict | None]:
+    """Common start of a trainer: ``(run, settings, checkpoint or None)``.
 
-    On resume the checkpoint must be of ``kind``, its trainer settings may differ only in
-    ``mutable`` keys, and its seed must equal the run's.
+    On resume the checkpoint must be of ``kind``, its trainer settings may differ only in the
+    fields marked mutable, and its seed must equal the run's.
     """
-    run, trainer = split_config(cfg, trainer_keys, kind)
-    seed = int(run["seed"])
-    run_dir, resume_from = prepare_run_dir(run)
-    ck = None
-    if resume_from is not None:
-        ck = load_checkpoint(resume_from, kind=kind)
-        check_resume_config(ck["config"]["trainer"], trainer, mutable)
-        if ck["config"]["seed"] != seed:
-            raise ConfigError(f"seed: resumed run was started with {ck['config']['seed']}, got {seed}")
-        ck["resumed_from"] = str(resume_from)
-    return run, trainer, seed, run_dir, ck
+    run, settings = split_config(cfg, settings_class)
+    _, resume_from = prepare_run_dir(run)
+    if resume_from is None:
+        return run, settings, None
+    ck = load_checkpoint(resume_from, kind=kind)
+    check_resume_config(ck["config"]["trainer"], as_dict(settings), mutable_keys(settings_class))
+    if ck["config"]["seed"] != run.seed:
+        raise ConfigError(f"seed: resumed run was started with {ck['config']['seed']}, got {run.seed}")
+    ck["resumed_from"] = str(resume_from)
+    return run, settings, ck
+
+
+# ------------------------------------------------------------------------------ trainer
+class Trainer:
+    """Skeleton of a trainer; a subclass sets :attr:`kind`, :attr:`settings_class` and
+    :attr:`tables` and writes :meth:`build`, :meth:`step`, :meth:`done`, :meth:`finish` and the
+    progress properties.
+
+    ``cfg``: the full training config (``configs/train.yaml`` with ``trainer=<kind>``), a
+    ``DictConfig`` or a dict. All settings are checked here, before any simulation runs.
+    """
+
+    kind: ClassVar[str]
+    settings_class: ClassVar[type]
+    #: CSV tables of the run: name -> columns.
+    tables: ClassVar[Mapping[str, Sequence[str]]]
+
+    def __init__(self, cfg: Any):
+        self.run, self.settings, ck = open_run(cfg, self.kind, self.settings_class)
+        self.seed, self.run_dir = self.run.seed, Path(self.run.run_dir)
+        self.build(ck)
+        if ck is not None:
+            log.info("resuming %s from %s after %d steps", self.kind, ck["resumed_from"], self.iteration)
+        self.logger = RunLogger(self.run_dir, self.tables, logger_type=self.run.logger, exp_name=self.kind,
+                                history=None if ck is None else ck["history"])
+
+    # ---- what a trainer writes
+    def build(self, ck: dict | None) -> None:
+        """Build the problem, the learner and their state (from ``ck`` on resume)."""
+        raise NotImplementedError
+
+    def step(self) -> dict[str, Any]:
+        """One iteration / update / batch; returns a summary for the progress bar."""
+        raise NotImplementedError
+
+    def done(self) -> bool:
+        raise NotImplementedError
+
+    def finish(self) -> dict[str, Any]:
+        """Figures and exports at the end; returns the run's summary."""
+        raise NotImplementedError
+
+    @property
+    def iteration(self) -> int:
+        """Completed iterations / updates / batches (the checkpoint's ``iteration``)."""
+        raise NotImplementedError
+
+    progress_total = property(lambda self: 0)
+    progress_done = property(lambda self: self.iteration)
+
+    def trainer_state(self) -> dict[str, Any]:
+        """The trainer's own checkpoint entries."""
+        return {}
+
+    def postfix(self, out: Mapping[str, Any]) -> dict[str, str]:
+        """Progress-bar postfix of a :meth:`step` summary."""
+        return {}
+
+    def start(self) -> None:
+        """Before the first step of this process."""
+
+    def stop(self) -> None:
+        """After the last step (also on an error), before :meth:`finish`."""
+
+    # ---- shared
+    def load_controller(self, preset: str | Path, ck: dict | None) -> dict:
+        """The base controller preset; a resumed run keeps the checkpointed copy."""
+        self.base_controller = str(preset if ck is None else ck.get("base_controller", preset))
+        if ck is None:
+            return load_config(preset)
+        log.info("resuming with the checkpointed controller preset (%s)", self.base_controller)
+        return ck["controller_config"]
+
+    @property
+    def checkpoint_path(self) -> Path:
+        return self.run_dir / CHECKPOINT_NAME
+
+    def config_dict(self) -> dict:
+        """The run's settings as the checkpoint stores them (``experiment``: the overlay)."""
+        return {**as_dict(self.run), "trainer": as_dict(self.settings)}
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"config": self.config_dict(), "iteration": self.iteration, "history": self.logger.state_dict(),
+                "controller_config": self.base_config, "base_controller": self.base_controller,
+                **self.trainer_state()}
+
+    def save_checkpoint(self) -> Path:
+        """Write ``checkpoint.pt`` atomically (:func:`~b4lc_torch.checkpoints.save_checkpoint`)."""
+        return save_checkpoint(self.checkpoint_path, self.kind, self.state_dict())
+
+    def train(self) -> dict[str, Any]:
+        """Run the remaining steps, a checkpoint after each, then :meth:`finish`."""
+        total = self.progress_total
+        bar = make_progress(total, min(self.progress_done, total), self.kind, self.run.progress)
+        try:
+            try:
+                self.start()
+                while not self.done():
+                    out = self.step()
+                    self.save_checkpoint()
+                    bar.update(self.progress_done - bar.n)
+                    bar.set_postfix(self.postfix(out))
+            finally:
+                bar.close()
+                self.logger.close()
+                self.stop()
+            return self.finish()
+        finally:
+            self.problem.close()
 
 
 def episode_seed(seed: int, index: int, batch: int, stream: int = 0) -> int:

@@ -14,9 +14,10 @@
 * **logger** -- one CSV row per finished episode (``ppo_episodes.csv``: return over the
   decisions, walking steps, fall), one per batch (``ppo_batches.csv``: losses, sigma), one per
   evaluation of the mean policy (``ppo_eval.csv``: the EM-RL return of Eq. (11) on
-  ``eval_episodes`` fresh robots, :class:`~b4lc_torch.trainers.emrl.ReflexProblem`, every
+  ``eval_episodes`` fresh robots, :class:`~b4lc_torch.trainers.cfv_problem.ReflexProblem`, every
   ``eval_every`` batches), mirrored to a TorchRL logger; tqdm bar over the frames.
 
+Settings: :class:`~b4lc_torch.trainers.settings.PPOSettings`.
 Every batch ends with an atomic checkpoint (``checkpoint.pt``, kind ``"ppo"``): actor, critic and
 optimiser state, the counters, the logs and the CFV layout. ``resume=true`` continues from it
 with fresh episodes (the episodes under way at the checkpoint are not resumed). At the end the
@@ -26,9 +27,6 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import torch
@@ -39,133 +37,34 @@ from torchrl.modules import MLP, ValueOperator
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
-from b4lc_torch.checkpoints import CFVSlot, cfv_layout, save_checkpoint
-from b4lc_torch.control.presets import load_config
+from b4lc_torch.checkpoints import CFVSlot, cfv_layout
 from b4lc_torch.envs.reflex import make_reflex_env
 from b4lc_torch.modules.actor import BoundedScale, make_cfv_actor
-from b4lc_torch.modules.cfv import CFVNetwork, RBFBasis
-from b4lc_torch.trainers.base import (
-    CHECKPOINT_NAME,
-    ConfigError,
-    RunLogger,
-    check_float,
-    check_int,
-    check_keys,
-    episode_seed,
-    make_progress,
-    open_run,
-)
-from b4lc_torch.trainers.emrl import (
-    EVAL_COLUMNS,
-    TRAIN_STREAM,
-    ReflexProblem,
-    cfv_task_settings,
-    mean_policy_row,
-)
+from b4lc_torch.trainers.base import Trainer, episode_seed
+from b4lc_torch.trainers import cfv_problem as cfv
+from b4lc_torch.trainers.settings import PPOSettings
 
 log = logging.getLogger("b4lc_torch.train")
 
-__all__ = ["PPO_KEYS", "PPOSettings", "PPOTrainer", "run_ppo"]
+__all__ = ["PPOSettings", "PPOTrainer", "run_ppo"]
 
-PPO_KEYS = ("name", "frames", "frames_per_batch", "num_envs", "epochs", "minibatch", "actor_lr",
-            "critic_lr", "gamma", "lmbda", "clip_epsilon", "entropy_coeff", "critic_coeff", "max_grad_norm",
-            "sigma_init", "sigma_min", "sigma_max", "critic_cells", "reward_gain", "rbf", "output_scale",
-            "max_torque", "init_std", "max_height", "density", "steps", "time_limit", "base_controller",
-            "eval_every", "eval_episodes", "plot_group", "num_threads")
-PPO_MUTABLE = ("frames", "eval_every", "eval_episodes", "plot_group", "num_threads")
 EPISODE_COLUMNS = ("update", "episode", "frames", "return", "walking_steps", "fell", "decisions", "sigma")
 BATCH_COLUMNS = ("update", "frames", "episodes", "reward_mean", "loss_objective", "loss_critic",
                  "loss_entropy", "sigma", "theta_norm", "seconds")
 
 
-@dataclass(frozen=True)
-class PPOSettings:
-    """Validated PPO trainer settings (``configs/trainer/ppo.yaml``)."""
-
-    frames: int
-    frames_per_batch: int
-    num_envs: int
-    epochs: int
-    minibatch: int
-    actor_lr: float
-    critic_lr: float
-    gamma: float
-    lmbda: float
-    clip_epsilon: float
-    entropy_coeff: float
-    critic_coeff: float
-    max_grad_norm: float
-    sigma_init: float
-    sigma_min: float
-    sigma_max: float
-    critic_cells: tuple[int, ...]
-    reward_gain: float
-    centers_per_dim: tuple[int, ...]
-    low: tuple[float, ...]
-    high: tuple[float, ...]
-    width_factor: float
-    output_scale: float
-    max_torque: float
-    init_std: float
-    max_height: float
-    density: float
-    steps: int
-    time_limit: float
-    base_controller: str | Path
-    eval_every: int
-    eval_episodes: int
-    plot_group: int | None
-    num_threads: int | None
-
-    @property
-    def batches(self) -> int:
-        return -(-self.frames // self.frames_per_batch)
-
-    @classmethod
-    def from_config(cls, t: Mapping[str, Any]) -> PPOSettings:
-        check_keys(t, PPO_KEYS)
-        optional = ("plot_group", "num_threads", "density")
-        missing = [k for k in PPO_KEYS if k not in t and k not in optional]
-        if missing:
-            raise ConfigError(f"trainer.{missing[0]}: missing setting")
-        num_envs = check_int(t, "num_envs", ge=1)
-        per_batch = check_int(t, "frames_per_batch", ge=num_envs)
-        if per_batch % num_envs:
-            raise ConfigError(f"trainer.frames_per_batch: must be a multiple of trainer.num_envs={num_envs}, "
-                              f"got {per_batch}")
-        cells = t.get("critic_cells")
-        if (not isinstance(cells, Sequence) or isinstance(cells, str)
-                or any(isinstance(c, bool) or not isinstance(c, int) or c < 1 for c in cells)):
-            raise ConfigError(f"trainer.critic_cells: must be a list of layer widths >= 1, got {cells!r}")
-        sigma = {k: check_float(t, k, gt=0.0) for k in ("sigma_init", "sigma_min", "sigma_max")}
-        if not sigma["sigma_min"] <= sigma["sigma_init"] <= sigma["sigma_max"]:
-            raise ConfigError(f"trainer.sigma_init: must lie in [sigma_min, sigma_max], got {sigma}")
-        return cls(
-            frames=check_int(t, "frames", ge=1), frames_per_batch=per_batch, num_envs=num_envs,
-            epochs=check_int(t, "epochs", ge=1), minibatch=check_int(t, "minibatch", ge=1),
-            actor_lr=check_float(t, "actor_lr", gt=0.0), critic_lr=check_float(t, "critic_lr", gt=0.0),
-            gamma=check_float(t, "gamma", gt=0.0, le=1.0), lmbda=check_float(t, "lmbda", ge=0.0, le=1.0),
-            clip_epsilon=check_float(t, "clip_epsilon", gt=0.0), entropy_coeff=check_float(t, "entropy_coeff", ge=0.0),
-            critic_coeff=check_float(t, "critic_coeff", ge=0.0), max_grad_norm=check_float(t, "max_grad_norm", gt=0.0),
-            **sigma, critic_cells=tuple(int(c) for c in cells), **cfv_task_settings(t, max_torque_optional=False))
-
-
-class PPOTrainer:
+class PPOTrainer(Trainer):
     """PPO of the CFV reflexes: reflex env + Gaussian CFV actor + ClipPPOLoss + RunLogger (see
-    module docs). ``cfg``: the full training config (``configs/train.yaml`` with ``trainer=ppo``);
-    all settings are checked here, before any simulation runs."""
+    module docs)."""
 
     kind = "ppo"
+    settings_class = PPOSettings
+    tables = {"ppo_episodes": EPISODE_COLUMNS, "ppo_batches": BATCH_COLUMNS, "ppo_eval": cfv.EVAL_COLUMNS}
 
-    def __init__(self, cfg: Any):
-        self.run, trainer, self.seed, self.run_dir, ck = open_run(cfg, PPO_KEYS, "ppo", PPO_MUTABLE)
-        self.settings = s = PPOSettings.from_config(trainer)
-        self.trainer_cfg = trainer
-        self.base_config = ck["controller_config"] if ck is not None else load_config(s.base_controller)
-        self.base_controller = str(ck["base_controller"] if ck is not None else s.base_controller)
-        self.net = CFVNetwork(RBFBasis(s.centers_per_dim, s.low, s.high, s.width_factor),
-                              output_scale=s.output_scale, max_torque=s.max_torque, init_std=s.init_std,
-                              seed=self.seed)
+    def build(self, ck: dict | None) -> None:
+        s = self.settings
+        self.base_config = self.load_controller(cfv.resolve_base_controller(s.base_controller), ck)
+        self.net = cfv.cfv_network(s, self.seed)
         self.actor = make_cfv_actor(self.net, sigma_init=s.sigma_init, sigma_min=s.sigma_min,
                                     sigma_max=s.sigma_max)
         torch.manual_seed(self.seed)
@@ -179,7 +78,7 @@ class PPOTrainer:
         self.optim = torch.optim.Adam([{"params": self.actor.parameters(), "lr": s.actor_lr},
                                        {"params": self.critic.parameters(), "lr": s.critic_lr}])
         self.batches_done = self.frames_done = self.episodes_done = 0
-        history = None
+        self.collector = None
         if ck is not None:
             self.actor.load_state_dict(ck["actor"])
             self.critic.load_state_dict(ck["critic"])
@@ -187,18 +86,17 @@ class PPOTrainer:
             optim["state"] = {int(k): v for k, v in optim["state"].items()}  # keys made str on saving
             self.optim.load_state_dict(optim)
             self.batches_done, self.frames_done, self.episodes_done = ck["iteration"], ck["frames"], ck["episodes"]
-            history = ck["history"]
-            log.info("resuming PPO from %s after %d batches", ck["resumed_from"], self.batches_done)
-        self.logger = RunLogger(self.run_dir, {"ppo_episodes": EPISODE_COLUMNS, "ppo_batches": BATCH_COLUMNS,
-                                               "ppo_eval": EVAL_COLUMNS},
-                                logger_type=self.run["logger"], exp_name="ppo", history=history)
-        self.problem = ReflexProblem(self.base_config, CFVSlot(self.net), steps=s.steps, time_limit=s.time_limit,
-                                     max_height=s.max_height, density=s.density, reward_gain=s.reward_gain,
-                                     num_threads=s.num_threads, compile=self.run["compile"])
+        self.problem = cfv.ReflexProblem.of(s, self.base_config, CFVSlot(self.net), self.run.compile)
 
     @property
-    def checkpoint_path(self) -> Path:
-        return self.run_dir / CHECKPOINT_NAME
+    def iteration(self) -> int:
+        return self.batches_done
+
+    progress_total = property(lambda self: self.settings.batches * self.settings.frames_per_batch)
+    progress_done = property(lambda self: self.frames_done)
+
+    def done(self) -> bool:
+        return self.batches_done >= self.settings.batches
 
     @property
     def sigma(self) -> float:
@@ -207,9 +105,9 @@ class PPOTrainer:
     def make_env(self) -> TransformedEnv:
         """The reflex env of the next batches (seeded from the run seed and the batches done)."""
         s = self.settings
-        env = make_reflex_env("rough", s.num_envs, episode_seed(self.seed, self.batches_done, s.num_envs, TRAIN_STREAM),
+        env = make_reflex_env("rough", s.num_envs, episode_seed(self.seed, self.batches_done, s.num_envs, cfv.TRAIN_STREAM),
                               controller=self.base_config, max_torque=s.max_torque, reward_gain=s.reward_gain,
-                              steps=s.steps, time_limit=s.time_limit, compile_controller=self.run["compile"],
+                              steps=s.steps, time_limit=s.time_limit, compile_controller=self.run.compile,
                               max_height=s.max_height, density=s.density, num_threads=s.num_threads)
         return TransformedEnv(env, RewardSum()).append_transform(StepCounter())
 
@@ -261,50 +159,44 @@ class PPOTrainer:
 
     def evaluate(self, b: int) -> float:
         """EM-RL return (Eq. (11)) of the mean policy after batch ``b`` (-1: the initial one),
-        :func:`~b4lc_torch.trainers.emrl.mean_policy_row`."""
-        row = mean_policy_row(self.problem, self.seed, self.settings.eval_episodes, self.net.theta)
+        :func:`~b4lc_torch.trainers.cfv_problem.mean_policy_row`."""
+        row = cfv.mean_policy_row(self.problem, self.seed, self.settings.eval_episodes, self.net.theta)
         self.logger.log("ppo_eval", {"update": b, "episodes": self.episodes_done, **row}, step=b + 1)
         return row["return"]
 
-    def state_dict(self) -> dict[str, Any]:
-        return {"config": {**self.run, "trainer": self.trainer_cfg}, "iteration": self.batches_done,
-                "frames": self.frames_done, "episodes": self.episodes_done,
+    def trainer_state(self) -> dict[str, Any]:
+        return {"frames": self.frames_done, "episodes": self.episodes_done,
                 "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
-                "optim": self.optim.state_dict(), "cfv": cfv_layout(self.net), "sigma": self.sigma,
-                "history": self.logger.state_dict(), "controller_config": self.base_config,
-                "base_controller": self.base_controller}
+                "optim": self.optim.state_dict(), "cfv": cfv_layout(self.net), "sigma": self.sigma}
 
-    def save_checkpoint(self) -> Path:
-        return save_checkpoint(self.checkpoint_path, self.kind, self.state_dict())
-
-    def train(self) -> dict[str, Any]:
-        """Collect and learn until ``frames`` decisions, checkpointing every batch; then the figure."""
+    def start(self) -> None:
+        """The initial CFV's evaluation (the start of the mean-policy curve), then the collector
+        of the remaining frames."""
         s = self.settings
-        bar = make_progress(s.batches * s.frames_per_batch, self.frames_done, "ppo", self.run["progress"])
+        if self.batches_done == 0 and s.eval_every:
+            self.evaluate(-1)
         left = (s.batches - self.batches_done) * s.frames_per_batch
-        collector = None
-        try:
-            if self.batches_done == 0 and s.eval_every:
-                self.evaluate(-1)  # the initial CFV, the start of the mean-policy curve
-            if left > 0:
-                torch.manual_seed(episode_seed(self.seed, self.batches_done, 1, TRAIN_STREAM))
-                collector = Collector(self.make_env(), self.actor, frames_per_batch=s.frames_per_batch,
-                                      total_frames=left, auto_register_policy_transforms=False)
-                t0 = time.perf_counter()
-                for data in collector:
-                    out = self.log_batch(data, self.learn(data), time.perf_counter() - t0)
-                    self.batches_done += 1
-                    self.save_checkpoint()
-                    bar.update(data.numel())
-                    bar.set_postfix(R=f"{out['return_mean']:.4g}", sigma=f"{out['sigma']:.3g}")
-                    t0 = time.perf_counter()
-        finally:
-            if collector is not None:
-                collector.shutdown()
-            bar.close()
-            self.logger.close()
-            self.problem.close()
-        return self.finish()
+        if left > 0:
+            torch.manual_seed(episode_seed(self.seed, self.batches_done, 1, cfv.TRAIN_STREAM))
+            self.collector = Collector(self.make_env(), self.actor, frames_per_batch=s.frames_per_batch,
+                                       total_frames=left, auto_register_policy_transforms=False)
+            self._batches = iter(self.collector)
+
+    def step(self) -> dict[str, Any]:
+        """Collect one batch, learn from it, log it."""
+        t0 = time.perf_counter()
+        data = next(self._batches)
+        out = self.log_batch(data, self.learn(data), time.perf_counter() - t0)
+        self.batches_done += 1
+        return out
+
+    def postfix(self, out: dict[str, Any]) -> dict[str, str]:
+        return {"R": f"{out['return_mean']:.4g}", "sigma": f"{out['sigma']:.3g}"}
+
+    def stop(self) -> None:
+        if self.collector is not None:
+            self.collector.shutdown()
+            self.collector = None
 
     def finish(self) -> dict[str, Any]:
         from b4lc_torch.plots import plot_emrl

@@ -9,9 +9,7 @@ Three parts, kept apart as in EvoTorch:
   the controller as the per-robot input ``("b4lc", "motor_params")`` ``[N, 6]``, set once on the
   reset tensordict: ``step_mdp`` carries it from step to step (it is neither an env output nor
   a ``"next"`` entry, so it stays at the root). Fitness: :func:`b4lc_torch.fitness.fitness`
-  (Eqs. (5)-(9)). ``reevaluate_best`` R > 0 adds R episodes of the swarm's global best to each
-  iteration's batch, averaged into its fitness (noisy fitness: see
-  :meth:`~b4lc_torch.optim.ParticleSwarm.reevaluate_best`).
+  (Eqs. (5)-(9)).
 * **searcher** -- :class:`~b4lc_torch.optim.ParticleSwarm` (ask / tell), inertia
   :class:`~b4lc_torch.optim.SwitchInertia` (global search, then local search from
   ``switch_iteration`` on, Section V-A).
@@ -19,6 +17,7 @@ Three parts, kept apart as in EvoTorch:
   far, mean / min / max of the iteration, ...) to ``pso.csv`` and a TorchRL logger, plus a tqdm
   bar showing the best fitness.
 
+Settings: :class:`~b4lc_torch.trainers.settings.PSOSettings` (defaults: the paper's protocol).
 Every iteration ends with an atomic checkpoint (``checkpoint.pt``, plain ``torch.load``-able);
 iteration ``t`` evaluates on an env seeded from ``(seed, t)`` alone, so ``resume=true`` ends with
 exactly the swarm of an uninterrupted run. At the end the best parameters are written as a
@@ -31,162 +30,31 @@ import functools
 import logging
 import math
 import time
-from collections.abc import Mapping
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import torch
 from tensordict import TensorDict
 
-from b4lc_torch.checkpoints import save_checkpoint
 from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control.motor_patterns import PARAM_NAMES
-from b4lc_torch.control.presets import load_config, write_preset
+from b4lc_torch.control.presets import write_preset
 from b4lc_torch.evaluation import episode_walk_violations, rollout_batch
 from b4lc_torch.optim.pso import PAPER_BOUNDS, ParticleSwarm, SwitchInertia
-from b4lc_torch.trainers.base import (
-    CHECKPOINT_NAME,
-    episode_seed,
-    resolve_preset,
-    ConfigError,
-    RunLogger,
-    check_choice,
-    check_float,
-    check_int,
-    check_keys,
-    make_progress,
-    open_run,
-)
-from b4lc_torch.workers import BACKENDS, default_threads, make_workers
+from b4lc_torch.trainers.base import Trainer, episode_seed, resolve_preset
+from b4lc_torch.trainers.settings import PSOSettings
+from b4lc_torch.workers import default_threads, make_workers
 
 log = logging.getLogger("b4lc_torch.train")
 
-__all__ = ["PSO_KEYS", "PSOSettings", "MotorPatternProblem", "PSOTrainer", "episode_seed",
-           "resolve_preset", "run_pso"]
+__all__ = ["PAPER_BOUNDS", "PSOSettings", "MotorPatternProblem", "PSOTrainer", "run_pso"]
 
-PSO_KEYS = ("name", "n_particles", "iterations", "switch_iteration", "w_global", "w_local", "c1",
-            "c2", "vmax_fraction", "bound_handling", "k1", "k2", "k3", "k4", "k5", "k6", "k7", "v_ref", "bounds",
-            "steps", "time_limit", "base_controller", "export_preset", "num_threads",
-            "episodes_per_particle", "reevaluate_best", "workers", "backend", "final_validation")
-#: Settings a resumed run may change (the rest must match the checkpoint).
-PSO_MUTABLE = ("iterations", "export_preset", "num_threads", "workers", "backend", "final_validation")
 VALIDATION_STREAM = 1  # episode_seed stream of the final validation (iterations use stream 0)
 PSO_COLUMNS = (["iteration", "best_so_far", "mean", "min", "max", "std", "iteration_best",
                 "n_finite", "inertia", "mean_walking_steps", "max_walking_steps", "fell",
-                "mean_f1", "mean_f2", "mean_f3", "mean_f4", "mean_f5", "mean_f6", "mean_f7", "best_evaluations", "control_steps", "seconds"]
+                "mean_f1", "mean_f2", "mean_f3", "mean_f4", "mean_f5", "mean_f6", "mean_f7", "control_steps",
+                "seconds"]
                + [f"best_{n}" for n in PARAM_NAMES])
-
-
-# --------------------------------------------------------------------------- settings
-@dataclass(frozen=True)
-class PSOSettings:
-    """Validated PSO trainer settings (``configs/trainer/pso.yaml``)."""
-
-    n_particles: int
-    iterations: int
-    switch_iteration: int
-    w_global: float
-    w_local: float
-    c1: float
-    c2: float
-    vmax_fraction: float
-    bound_handling: str
-    k1: float
-    k2: float
-    k3: float
-    k4: float
-    v_ref: float
-    lower: tuple[float, ...]
-    upper: tuple[float, ...]
-    steps: int
-    time_limit: float
-    base_controller: str | Path
-    export_preset: str | None
-    num_threads: int | None
-    episodes_per_particle: int = 1
-    reevaluate_best: int = 0
-    workers: int = 1
-    k5: float = 0.0
-    k6: float = 0.0
-    k7: float = 0.0
-    final_validation: int = 0
-    backend: str = "local"
-
-    @classmethod
-    def from_config(cls, t: Mapping[str, Any]) -> PSOSettings:
-        check_keys(t, PSO_KEYS)
-        optional = ("export_preset", "num_threads", "episodes_per_particle", "reevaluate_best",
-                    "workers", "k5", "k6", "k7", "final_validation", "backend")
-        missing = [k for k in PSO_KEYS if k not in t and k not in optional]
-        if missing:
-            raise ConfigError(f"trainer.{missing[0]}: missing setting")
-        lower, upper = _check_bounds(t.get("bounds"))
-        num_threads = t.get("num_threads")
-        if num_threads is not None:
-            num_threads = check_int(t, "num_threads", ge=1)
-        export = t.get("export_preset")
-        if export is not None and (not isinstance(export, str) or not export.endswith((".yaml", ".yml"))):
-            raise ConfigError(f"trainer.export_preset: must be null or a .yaml path, got {export!r}")
-        base = t.get("base_controller")
-        if not isinstance(base, str) or not base:
-            raise ConfigError(f"trainer.base_controller: must be a preset name or .yaml path, got {base!r}")
-        return cls(
-            n_particles=check_int(t, "n_particles", ge=2), iterations=check_int(t, "iterations", ge=1),
-            switch_iteration=check_int(t, "switch_iteration", ge=0),
-            w_global=check_float(t, "w_global", ge=0.0), w_local=check_float(t, "w_local", ge=0.0),
-            c1=check_float(t, "c1", ge=0.0), c2=check_float(t, "c2", ge=0.0),
-            vmax_fraction=check_float(t, "vmax_fraction", gt=0.0),
-            bound_handling=check_choice(t, "bound_handling", ("reflect", "clamp")),
-            k1=check_float(t, "k1", ge=0.0), k2=check_float(t, "k2", ge=0.0),
-            k3=check_float(t, "k3", ge=0.0), k4=check_float(t, "k4", ge=0.0),
-            v_ref=check_float(t, "v_ref", gt=0.0), lower=lower, upper=upper,
-            steps=check_int(t, "steps", ge=1), time_limit=check_float(t, "time_limit", gt=0.0),
-            base_controller=resolve_preset(base), export_preset=export, num_threads=num_threads,
-            episodes_per_particle=(check_int(t, "episodes_per_particle", ge=1)
-                                   if t.get("episodes_per_particle") is not None else 1),
-            reevaluate_best=(check_int(t, "reevaluate_best", ge=0)
-                             if t.get("reevaluate_best") is not None else 0),
-            workers=check_int(t, "workers", ge=1) if t.get("workers") is not None else 1,
-            backend=check_choice(t, "backend", BACKENDS) if t.get("backend") is not None else "local",
-            k5=check_float(t, "k5", ge=0.0) if t.get("k5") is not None else 0.0,
-            k6=check_float(t, "k6", ge=0.0) if t.get("k6") is not None else 0.0,
-            k7=check_float(t, "k7", ge=0.0) if t.get("k7") is not None else 0.0,
-            final_validation=(check_int(t, "final_validation", ge=0)
-                              if t.get("final_validation") is not None else 0))
-
-
-def _check_bounds(bounds: Any) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    """``trainer.bounds``: ``{name: [lower, upper]}`` for the six parameters, in ``[0, 1]``."""
-    if not isinstance(bounds, Mapping):
-        raise ConfigError(f"trainer.bounds: must map {list(PARAM_NAMES)} to [lower, upper], got {bounds!r}")
-    names = list(bounds)
-    if sorted(names) != sorted(PARAM_NAMES):
-        extra = sorted(set(names) - set(PARAM_NAMES))
-        missing = [n for n in PARAM_NAMES if n not in bounds]
-        key = f"trainer.bounds.{extra[0]}" if extra else f"trainer.bounds.{missing[0]}"
-        raise ConfigError(f"{key}: bounds must name exactly {list(PARAM_NAMES)}")
-    lower, upper = [], []
-    for n in PARAM_NAMES:
-        b = bounds[n]
-        ok = (isinstance(b, (list, tuple)) and len(b) == 2
-              and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in b))
-        if not ok:
-            raise ConfigError(f"trainer.bounds.{n}: must be [lower, upper] numbers, got {b!r}")
-        lo, hi = float(b[0]), float(b[1])
-        if not lo < hi:
-            raise ConfigError(f"trainer.bounds.{n}: lower {lo} must be < upper {hi}")
-        if lo < 0.0 or hi > 1.0:
-            raise ConfigError(f"trainer.bounds.{n}: [{lo}, {hi}] must lie in [0, 1] "
-                              f"(T1, T2 are fractions of T3, A of max_torque)")
-        lower.append(lo)
-        upper.append(hi)
-    return tuple(lower), tuple(upper)
-
-
-#: ``trainer.bounds`` of the paper's Eq. (4).
-PAPER_BOUNDS_CONFIG = {n: [lo, hi] for n, lo, hi in zip(PAPER_BOUNDS.names, PAPER_BOUNDS.lower,
-                                                         PAPER_BOUNDS.upper)}
 
 
 # ---------------------------------------------------------------------------- problem
@@ -307,106 +175,65 @@ def _nanmean(x: torch.Tensor) -> float:
     return float(x[torch.isfinite(x)].mean()) if torch.isfinite(x).any() else float("nan")
 
 
-class PSOTrainer:
-    """PSO over the motor patterns: problem + ParticleSwarm + RunLogger (see module docs).
-
-    ``cfg``: the full training config (``configs/train.yaml`` with ``trainer: pso``), a
-    ``DictConfig`` or a dict. All settings are checked here, before any simulation runs
-    (:class:`~b4lc_torch.trainers.base.ConfigError` names the key).
-    """
+class PSOTrainer(Trainer):
+    """PSO over the motor patterns: problem + ParticleSwarm + RunLogger (see module docs)."""
 
     kind = "pso"
+    settings_class = PSOSettings
+    tables = {"pso": PSO_COLUMNS}
 
-    def __init__(self, cfg: Any):
-        self.run, trainer, self.seed, self.run_dir, ck = open_run(cfg, PSO_KEYS, "pso", PSO_MUTABLE)
-        self.settings = s = PSOSettings.from_config(trainer)
-        self.trainer_cfg = trainer
-        resume_from = None if ck is None else ck["resumed_from"]
-        self.base_config = load_config(s.base_controller)
-        if ck is not None and ck["controller_config"] != self.base_config:
-            log.warning("controller preset %s changed since the run started; resuming with the "
-                        "checkpointed copy", s.base_controller)
-            self.base_config = ck["controller_config"]
+    def build(self, ck: dict | None) -> None:
+        s = self.settings
+        self.base_config = self.load_controller(resolve_preset(s.base_controller), ck)
         self.inertia = SwitchInertia(s.w_global, s.w_local, s.switch_iteration)
         self.searcher = ParticleSwarm(
-            s.lower, s.upper, n_particles=s.n_particles, c1=s.c1, c2=s.c2, inertia=self.inertia,
+            s.bounds.lower, s.bounds.upper, n_particles=s.n_particles, c1=s.c1, c2=s.c2, inertia=self.inertia,
             bound_handling=s.bound_handling, vmax_fraction=s.vmax_fraction, seed=self.seed)
         self.problem = MotorPatternProblem(self.base_config, steps=s.steps, time_limit=s.time_limit,
                                            weights=(s.k1, s.k2, s.k3, s.k4, s.k5, s.k6), v_ref=s.v_ref,
-                                           gait_weight=s.k7,
-                                           num_threads=s.num_threads, compile=self.run["compile"],
+                                           gait_weight=s.k7, num_threads=s.num_threads, compile=self.run.compile,
                                            episodes=s.episodes_per_particle, workers=s.workers,
-                                           backend=s.backend, ray_address=self.run["ray"]["address"])
-        history = None
+                                           backend=s.backend, ray_address=self.run.ray.address)
         if ck is not None:
             self.searcher.load_state_dict(ck["searcher"])
-            history = ck["history"]
-            log.info("resuming PSO from %s at iteration %d", resume_from, self.searcher.iteration)
-        self.logger = RunLogger(self.run_dir, {"pso": PSO_COLUMNS}, logger_type=self.run["logger"],
-                                exp_name="pso", history=history)
 
     @property
-    def checkpoint_path(self) -> Path:
-        return self.run_dir / CHECKPOINT_NAME
+    def iteration(self) -> int:
+        return self.searcher.iteration
 
-    def config_dict(self) -> dict:
-        return {**self.run, "trainer": self.trainer_cfg}
+    progress_total = property(lambda self: self.settings.iterations)
+
+    def done(self) -> bool:
+        return self.searcher.iteration >= self.settings.iterations
 
     def step(self) -> dict[str, Any]:
-        """One iteration: ask, evaluate, tell, log, checkpoint. Returns the logged row."""
+        """One iteration: ask, evaluate, tell, log. Returns the logged row."""
         s, it = self.settings, self.searcher.iteration
         t0 = time.perf_counter()
         inertia = self.inertia(it)  # the omega this tell() uses
         positions = self.searcher.ask()
-        n_best = 0 if self.searcher.best_particle() is None else s.reevaluate_best
-        robots = s.n_particles * s.episodes_per_particle + n_best  # the env's batch: seeds stay < 2**32
-        result, best_f = self.problem.evaluate_with_best(
-            positions, episode_seed(self.seed, it, robots), self.searcher.best_position, n_best)
+        result = self.problem.evaluate(positions, episode_seed(self.seed, it, s.n_particles * s.episodes_per_particle))
         f = result["fitness"].to(torch.float64)
-        self.searcher.reevaluate_best(best_f)  # before tell: the episodes ran the current B_g
         self.searcher.tell(f)
-        st = _stats(f)
         best = self.searcher.best_position.tolist()
-        row = {"iteration": it, "best_so_far": float(self.searcher.best_fitness), **st,
+        row = {"iteration": it, "best_so_far": float(self.searcher.best_fitness), **_stats(f),
                "iteration_best": float(_worst_if_nonfinite(f).max()), "inertia": float(inertia),
                "mean_walking_steps": _nanmean(result["walking_steps"]),
                "max_walking_steps": float(result["walking_steps"].max()),
                "fell": int(result["fell"].sum()),
                **{f"mean_{k}": _nanmean(result[k]) for k in ("f1", "f2", "f3", "f4", "f5", "f6", "f7")},
-               "best_evaluations": self.searcher.best_evaluations,
                "control_steps": int(result["control_steps"][0]),
                "seconds": time.perf_counter() - t0,
                **{f"best_{n}": v for n, v in zip(PARAM_NAMES, best)}}
         self.logger.log("pso", row, step=it)
-        self.save_checkpoint()
         return row
 
-    def state_dict(self) -> dict[str, Any]:
-        return {"config": self.config_dict(), "iteration": self.searcher.iteration,
-                "searcher": self.searcher.state_dict(), "history": self.logger.state_dict(),
-                "best_position": self.searcher.best_position, "best_fitness": self.searcher.best_fitness,
-                "param_names": list(PARAM_NAMES), "controller_config": self.base_config}
+    def postfix(self, row: dict[str, Any]) -> dict[str, str]:
+        return {"best": f"{row['best_so_far']:.4g}", "mean": f"{row['mean']:.4g}"}
 
-    def save_checkpoint(self) -> Path:
-        return save_checkpoint(self.checkpoint_path, self.kind, self.state_dict())
-
-    def train(self) -> dict[str, Any]:
-        """Run the remaining iterations, then write the preset and Fig. 6. Returns a summary."""
-        s = self.settings
-        bar = make_progress(s.iterations, min(self.searcher.iteration, s.iterations), "pso",
-                            self.run["progress"])
-        try:
-            try:
-                while self.searcher.iteration < s.iterations:
-                    row = self.step()
-                    bar.update(1)
-                    bar.set_postfix(best=f"{row['best_so_far']:.4g}", mean=f"{row['mean']:.4g}")
-            finally:
-                bar.close()
-                self.logger.close()
-            return self.finish()
-        finally:
-            self.problem.close()
+    def trainer_state(self) -> dict[str, Any]:
+        return {"searcher": self.searcher.state_dict(), "best_position": self.searcher.best_position,
+                "best_fitness": self.searcher.best_fitness, "param_names": list(PARAM_NAMES)}
 
     def validate(self) -> tuple[torch.Tensor, dict[str, Any]]:
         """Final validation (``final_validation`` V > 0): every personal best and the global best
@@ -440,9 +267,9 @@ class PSOTrainer:
                        f"{validation['mean_fitness']:.6g} (global best {validation['global_best_mean_fitness']:.6g})")
         preset = self.run_dir / "optimized.yaml"
         values = {"motor_patterns.params": best.tolist()}
-        write_preset(self.settings.base_controller, preset, values, header=header)
+        write_preset(self.base_controller, preset, values, header=header)
         if self.settings.export_preset:
-            write_preset(self.settings.base_controller, Path(self.settings.export_preset), values,
+            write_preset(self.base_controller, Path(self.settings.export_preset), values,
                          header=f"exported from {preset}")
             log.info("exported the optimized preset to %s", self.settings.export_preset)
         fig = plot_pso(self.logger.path("pso"), self.run_dir / "fig6_pso.png")
