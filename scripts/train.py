@@ -23,7 +23,7 @@ from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig, open_dict
+from omegaconf import DictConfig
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -37,8 +37,7 @@ def main(cfg: DictConfig) -> None:
     from b4lc_torch.checkpoints import CheckpointError
     from b4lc_torch.trainers import ConfigError, make_trainer
 
-    with open_dict(cfg):
-        cfg.experiment = HydraConfig.get().runtime.choices.get("experiment")
+    cfg.experiment = HydraConfig.get().runtime.choices.get("experiment")
     try:
         trainer = make_trainer(cfg)
     except (ConfigError, CheckpointError) as err:

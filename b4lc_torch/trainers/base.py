@@ -104,6 +104,9 @@ class Trainer:
     def __init__(self, cfg: Any):
         self.run, self.settings, ck = open_run(cfg, self.kind, self.settings_class)
         self.seed, self.run_dir = self.run.seed, Path(self.run.run_dir)
+        if self.run.experiment:
+            log.info("%s run of experiment %s (configs/experiment/%s.yaml)", self.kind, self.run.experiment,
+                     self.run.experiment)
         self.build(ck)
         if ck is not None:
             log.info("resuming %s from %s after %d steps", self.kind, ck["resumed_from"], self.iteration)

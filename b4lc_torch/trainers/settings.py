@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar, List, Optional
 
-from omegaconf import OmegaConf
+from omegaconf import MISSING, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from b4lc_torch.control.motor_patterns import PARAM_NAMES
@@ -114,19 +114,27 @@ class RunSettings(Settings):
     """The top-level (non-trainer) keys of a training config (``configs/train.yaml``)."""
 
     prefix: ClassVar[str] = ""
-    run_dir: str = setting()           # the run folder (CSV logs, checkpoint.pt, figures)
-    seed: int = setting(0, ge=0)
-    resume: bool = setting(False, mutable=True)
-    overwrite: bool = setting(False, mutable=True)
+    run_dir: str = setting()           # the run folder: CSV logs, checkpoint.pt, figures (relative to the cwd)
+    seed: int = setting(0, ge=0)       # PSO swarm / EM-RL exploration, env seeds per iteration
+    resume: bool = setting(False, mutable=True)     # continue from <run_dir>/checkpoint.pt (bit-exact)
+    overwrite: bool = setting(False, mutable=True)  # start over in a run_dir that holds a checkpoint
+    # TorchRL logger mirror: auto (tensorboard if importable, else csv) | tensorboard | csv | none
     logger: str = setting("auto", choices=LOGGER_TYPES, mutable=True)
-    progress: bool = setting(True, mutable=True)
-    compile: bool = setting(False, mutable=True)
-    ray: RaySettings = setting(factory=RaySettings, mutable=True)
+    progress: bool = setting(True, mutable=True)    # tqdm progress bar
+    compile: bool = setting(False, mutable=True)    # torch.compile the controller (~20x faster steps, ~30 s)
+    ray: RaySettings = setting(factory=RaySettings, mutable=True)  # trainer.backend=ray: where the actors run
     experiment: Optional[str] = setting(None, mutable=True)  # the configs/experiment overlay of the run
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self.require(bool(self.run_dir), "run_dir", "must be a folder path")
+
+
+@dataclass
+class TrainConfig(RunSettings):
+    """Schema of ``configs/train.yaml``: the run keys and a ``trainer`` group."""
+
+    trainer: Any = MISSING
 
 
 # ------------------------------------------------------------------------------ PSO
@@ -281,14 +289,20 @@ class EMRLSettings(CFVTaskSettings):
     decay: float = setting(0.99, gt=0.0, le=1.0)  # exploration scale *= decay after every update
     min_scale: float = setting(2.0, gt=0.0)       # floor of the exploration scale
     return_per: str = setting("time", choices=RETURN_PER)  # time: Eq. (11); step: mean r times walking steps
-    placement_scale: Optional[float] = setting(None, gt=0.0)  # rad per unit of a 2nd output added to the
-    max_placement: float = setting(0.2, gt=0.0)   # swing foot-placement angle, and its clamp (null: ankle only)
-    clearance_scale: Optional[float] = setting(None, gt=0.0)  # rad per unit of a 3rd output added to the
-    max_clearance: float = setting(0.5, gt=0.0)   # swing knee's flexion target, and its clamp (null: none)
+    # rad per unit of a second output theta_p^T Phi added to the swing leg's foot-placement angle
+    # (forward > 0), and its clamp with max_torque set; null: the paper's ankle-only CFV
+    placement_scale: Optional[float] = setting(None, gt=0.0)
+    max_placement: float = setting(0.2, gt=0.0)
+    # rad per unit of a third output theta_c^T Phi (after the placement's) added to the swing knee's
+    # flexion target knee.swing_angle (foot clearance), and its clamp with max_torque set; null: none
+    clearance_scale: Optional[float] = setting(None, gt=0.0)
+    max_clearance: float = setting(0.5, gt=0.0)
     terrains: int = setting(1, ge=1)              # terrains per exploration, returns averaged
     common_terrain: bool = setting(False)         # the K explorations share terrains, returns relative to their mean
-    converge_tol: Optional[float] = setting(None, gt=0.0, mutable=True)  # stop once theta moved less than
-    converge_patience: int = setting(20, ge=1, mutable=True)  # this (max-norm) in each of so many updates
+    # Algorithm 1's stop: theta moved less than converge_tol (max-norm) in each of the last
+    # converge_patience updates; null: never
+    converge_tol: Optional[float] = setting(None, gt=0.0, mutable=True)
+    converge_patience: int = setting(20, ge=1, mutable=True)
     workers: int = setting(1, ge=1, mutable=True)  # processes the robots are split over (1: this one)
     backend: str = setting("local", choices=BACKENDS, mutable=True)  # local processes | Ray actors
 
@@ -378,10 +392,12 @@ def as_dict(settings: Any) -> dict:
 
 
 def register_configs() -> None:
-    """Store the trainer schemas in Hydra's ConfigStore (group ``trainer``: ``base_<name>``)."""
+    """Store the schemas in Hydra's ConfigStore: ``train_schema`` (``configs/train.yaml``) and the
+    ``trainer`` group's ``base_<name>``."""
     from hydra.core.config_store import ConfigStore
 
     cs = ConfigStore.instance()
+    cs.store(name="train_schema", node=TrainConfig)
     for name, cls in SETTINGS.items():
         cs.store(group="trainer", name=f"base_{name}", node=cls)
 
