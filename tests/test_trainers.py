@@ -496,6 +496,13 @@ def test_experiment_composes_to_the_settings_of_its_checkpoint(experiment, check
     assert {k: composed[k] for k in composed if k not in stored} in (
         {}, {"return_per": "time", "clearance_scale": None, "max_clearance": 0.5})
     assert cfg.seed == ck["config"]["seed"] == 0
+    # the shipped reflex loads, and the overlay builds a network of its layout
+    from b4lc_torch.checkpoints import cfv_layout
+
+    slot = load_cfv_checkpoint(ROOT / "checkpoints" / checkpoint)
+    built = cfv_layout(cfv_problem.cfv_network(load_settings(EMRLSettings, cfg.trainer), 0))
+    assert {k: v for k, v in built.items() if k != "theta"} == {k: v for k, v in ck["cfv"].items() if k != "theta"}
+    assert built["theta"].shape == slot.net.theta.shape
 
 
 def test_every_experiment_composes(no_simulation, tmp_path):
