@@ -461,7 +461,8 @@ def test_default_configs_match_paper(tmp_path, no_simulation):
     assert (s.k5, s.k6, s.k7) == (0.0, 0.0, 0.0)  # Eq. (5) alone
     assert s.bounds.lower == pso_mod.PAPER_BOUNDS.lower and s.bounds.upper == pso_mod.PAPER_BOUNDS.upper
     em = make_trainer(make_cfg(tmp_path / "e", "trainer=emrl")).settings
-    assert (em.K, em.terrains, em.common_terrain, em.memory_updates, em.num_best) == (1, 1, False, None, 10)
+    assert (em.K, em.terrains, em.common_terrain, em.memory_updates, em.num_best, em.episodes) == \
+        (1, 1, False, None, 10, 500)
     assert (em.n_outputs, em.return_per, em.max_height, em.steps, em.base_controller) == \
         (1, "time", 0.04, 30, "optimized")
     assert em.init_std > 0  # theta_0 "initialized randomly"

@@ -252,7 +252,7 @@ class CFVTaskSettings(Settings):
     steps: int = setting(30, ge=1)                # walking steps that end an episode (or a fall)
     time_limit: float = setting(25.0, gt=0.0)     # s, safety net
     base_controller: str = setting("optimized")   # the PSO result (hand_tuned while it is missing)
-    eval_every: int = setting(20, ge=0, mutable=True)  # evaluate the mean policy every N updates (0: never)
+    eval_every: int = setting(50, ge=0, mutable=True)  # evaluate the mean policy every N updates (0: never)
     eval_episodes: int = setting(16, ge=1, mutable=True)  # robots per evaluation, the same terrains each time
     plot_group: Optional[int] = setting(10, ge=1, mutable=True)  # episodes per point of the figure (null: per update)
     num_threads: Optional[int] = setting(None, ge=1, mutable=True)  # env threads (null: cores shared out)
@@ -281,7 +281,7 @@ class EMRLSettings(CFVTaskSettings):
     """EM-RL of the learned CFV reflexes a = theta^T Phi(s) (Sections IV, V-B, Algorithm 1)."""
 
     name: str = setting("emrl", choices=("emrl",))
-    episodes: int = setting(240, ge=1, mutable=True)  # explorations in all (updates = episodes / K)
+    episodes: int = setting(500, ge=1, mutable=True)  # explorations in all (updates = episodes / K; Sec. V-B: 500)
     K: int = setting(1, ge=1)                     # explorations per update, run side by side
     num_best: int = setting(10, ge=1)             # sigma of Eq. (13): the best episodes an update uses
     memory_updates: Optional[int] = setting(None, ge=1)  # sigma among the last N updates' episodes (null: all)

@@ -10,6 +10,7 @@ run_dir: outputs/emrl_rough9cm/seed${seed}
 trainer:
   base_controller: hand_tuned   # the heel-strike walk the reflex is learned on
   max_height: 0.09              # m, structures of the training ground
+  episodes: 240                 # explorations in all: 30 updates
   K: 8                          # explorations per update, run side by side
   terrains: 2                   # terrains per exploration, returns averaged
   common_terrain: true          # the K explorations share terrains; returns relative to their mean there
