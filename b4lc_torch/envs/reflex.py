@@ -13,7 +13,7 @@ sees the reflex problem of EM-RL:
 * action ``[N, 2]``: the two ankle CFV torques (N m), bounded by ``max_torque`` (values outside
   are clipped);
 * reward: Eq. (14), ``r = exp(-k |ΔXcom|)`` at the 25 ms samples of the episode
-  (:func:`~b4lc_torch.fitness.xcom_rewards`) summed over the step's control steps;
+  (:func:`~b4lc_torch.metrics.xcom_rewards`) summed over the step's control steps;
 * ``terminated`` at a fall (or stall, diverging physics), ``truncated`` after ``steps`` walking
   steps or ``time_limit`` s.
 
@@ -69,7 +69,7 @@ class ReflexEnv(EnvBase):
     holds that module's output at the last decision of walking initiation. From the first
     decision on, the action ``a = cfv(s)`` of a deterministic policy drives the robot exactly
     as ``B4LC(config, cfv=...)`` does. The episode's rewards sum to its EM-RL return
-    (:func:`~b4lc_torch.fitness.xcom_return`) less the samples before the first decision.
+    (:func:`~b4lc_torch.metrics.emrl_return.xcom_return`) less the samples before the first decision.
     """
 
     def __init__(self, task: str = "rough", num_envs: int = 1, seed: int = 0,
