@@ -5,9 +5,9 @@ import functools
 from pathlib import Path
 
 from hydra.core.hydra_config import HydraConfig
-from hydra.utils import to_absolute_path
+from hydra.utils import get_original_cwd, to_absolute_path
 
-from b4lc_torch.control.presets import PRESET_SUFFIXES
+from b4lc_torch.control.presets import preset_reference
 
 # The preset named on the command line goes to its own key, so ``controller=X``, ``+controller=X``
 # and ``++controller=X`` all work (Hydra refuses ``+`` on a key the config already has).
@@ -63,17 +63,11 @@ def _remove_run_dir() -> None:
             break
 
 
-def preset_argument(cfg) -> str:
-    """The controller preset named on the command line (or in the config): a preset name, or a
-    YAML path made absolute relative to the launch directory."""
-    return preset_path(cfg.get(CLI_KEY) or cfg.controller)
-
-
-def preset_path(name) -> str:
-    """A preset name as is; a YAML path made absolute relative to the launch directory. Both are
-    resolved by :func:`b4lc_torch.control.presets.preset_path` when loaded."""
-    name = str(name)
-    return to_absolute_path(name) if Path(name).suffix in PRESET_SUFFIXES else name
+def preset_argument(cfg, key: str = "controller") -> str:
+    """The preset of the setting ``key`` (for ``controller`` the one named on the command line):
+    :func:`~b4lc_torch.control.presets.preset_reference` against the launch directory."""
+    value = (cfg.get(CLI_KEY) if key == "controller" else None) or cfg.get(key)
+    return str(preset_reference(value, cwd=get_original_cwd()))
 
 
 def cfv_argument(cfg, default: str | None = None) -> str | None:

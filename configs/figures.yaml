@@ -12,7 +12,7 @@ time_limit: 20.0        # s per episode
 robot: 0                # robot shown in Figs. 9 and 10
 figs: [8, 9, 10]        # which figures to draw
 compile: true           # torch.compile the controller
-out_dir: docs           # where fig8_gait_cycle.png, fig9_pelvis_height.png, fig10_xcom_correction.png go
+out_dir: outputs/figures # where fig8_gait_cycle.png, fig9_pelvis_height.png, fig10_xcom_correction.png go
 
 hydra:
   run:

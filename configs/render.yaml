@@ -10,7 +10,7 @@ fps: 25
 width: 480
 height: 360
 camera: side            # side | back
-output: docs/walk.gif   # .gif or .mp4
+output: outputs/walk.gif # .gif or .mp4
 strip: null             # optional PNG path: 8 frames side by side
 compile: true           # torch.compile the controller (the same numbers as evaluate.py)
 

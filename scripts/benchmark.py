@@ -18,8 +18,8 @@ replayed ceiling simulate the robots B4LC walks.
                                              coarser control step
     (c) DMControlWrapper(suites.load(...))   one robot, stepped serially
     (d) env + controller in the loop         bench_policy: the hand-tuned B4LC, torch.compile'd and
-                                             eager (--no-policy skips it), then env.step, the loop
-                                             of rollout.rollout_batch (closed_loop_step)
+                                             eager (--no-policy skips it), then the env's step: the
+                                             closed loop of rollout.rollout_batch (closed_loop_step)
     (e) the B4LC control step alone          the compiled controller on N robots' observations
 
 Usage:  python scripts/benchmark.py --steps 64000 --sizes 1 8 32 --task walk --output bench.json

@@ -28,7 +28,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 from b4lc_torch import evaluation as E  # noqa: E402
 from b4lc_torch import reports  # noqa: E402
 from b4lc_torch.cli import (  # noqa: E402
-    cfv_argument, preset_argument, preset_path, remove_run_dir_on_error, route_controller_override)
+    cfv_argument, preset_argument, remove_run_dir_on_error, route_controller_override)
 from b4lc_torch.metrics.table1 import paired_comparison, table1_comparison  # noqa: E402
 from b4lc_torch.perturbations import CyclicPush  # noqa: E402
 
@@ -122,7 +122,7 @@ def report(cfg: DictConfig, name: str, cfv: str | None, ablate: list, workers) -
     print(reports.format_gait_report(result["summary"]))
     out = dict(result, ablate=ablate) if ablate else dict(result)
     if cfg.baseline:
-        base_name = preset_path(cfg.baseline)
+        base_name = preset_argument(cfg, "baseline")
         base_cfv = cfv if cfg.baseline_cfv is None else cfv_argument({"cfv": cfg.baseline_cfv, "checkpoint": None})
         _, before = evaluate(base_name, cfg, base_cfv, workers=workers)
         rows = table1_comparison(before, result)

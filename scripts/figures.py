@@ -20,7 +20,7 @@ from omegaconf import DictConfig
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from b4lc_torch.cli import (  # noqa: E402
-    cfv_argument, preset_argument, preset_path, remove_run_dir_on_error, route_controller_override)
+    cfv_argument, preset_argument, remove_run_dir_on_error, route_controller_override)
 from b4lc_torch.evaluation import run_episodes  # noqa: E402
 
 
@@ -33,7 +33,7 @@ def main(cfg: DictConfig) -> None:
     try:
         names = [preset_argument(cfg)]
         if cfg.compare:
-            names.append(preset_path(cfg.compare))
+            names.append(preset_argument(cfg, "compare"))
         cfv = cfv_argument(cfg)
         figs = {int(f) for f in cfg.figs}
         if not figs or not figs <= {8, 9, 10}:

@@ -6,7 +6,6 @@ the controller walking well: the tests check plumbing, logging, checkpoints and 
 from __future__ import annotations
 
 import csv
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -22,7 +21,7 @@ from b4lc_torch import evaluation
 from b4lc_torch.checkpoints import CheckpointError, load_checkpoint
 from b4lc_torch.control.reflexes.cfv import CFVSlot, load_cfv_checkpoint
 from b4lc_torch.control.controller import B4LC
-from b4lc_torch.control.presets import load_config, preset_path
+from b4lc_torch.control.presets import load_config
 from b4lc_torch.trainers import ConfigError, make_trainer
 from b4lc_torch.trainers import cfv_problem
 from b4lc_torch.trainers import pso as pso_mod
@@ -318,16 +317,6 @@ def test_load_cfv_checkpoint_errors(emrl_run, pso_run, tmp_path):
     with pytest.raises(CheckpointError, match="theta has shape") as e:
         load_cfv_checkpoint(wrong)
     one_line(e)
-
-
-def test_emrl_base_controller_fallback(monkeypatch, tmp_path, caplog):
-    shutil.copy(preset_path("hand_tuned"), tmp_path)
-    monkeypatch.setattr("b4lc_torch.control.presets.PRESET_DIR", tmp_path)  # no optimized.yaml there
-    with caplog.at_level("INFO", logger="b4lc_torch.train"):
-        assert cfv_problem.resolve_base_controller("optimized") == "hand_tuned"
-    assert "falling back to hand_tuned" in caplog.text
-    (tmp_path / "optimized.yaml").write_text("x: 1\n")
-    assert cfv_problem.resolve_base_controller("optimized") == "optimized"
 
 
 # ------------------------------------------------------------------------ config checks

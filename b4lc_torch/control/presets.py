@@ -74,6 +74,15 @@ def preset_path(preset: str | Path) -> Path:
     return path
 
 
+def preset_reference(preset: str | Path, cwd: str | Path | None = None) -> str | Path:
+    """How runs, loaders and records name a preset: a shipped preset's name as is, a YAML path
+    made absolute against ``cwd`` (default: the current directory). Nothing is read or checked."""
+    path = Path(preset)
+    if path.suffix not in PRESET_SUFFIXES:
+        return str(preset)
+    return path if path.is_absolute() else Path(cwd or Path.cwd()) / path
+
+
 def load_config(preset: str | Path) -> dict:
     """The parameter dict of a preset name (``"hand_tuned"``) or a YAML file path."""
     path = preset_path(preset)

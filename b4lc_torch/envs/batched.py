@@ -143,6 +143,11 @@ class BipedEnv(EnvBase):
         self._fall_limits, self._v_ref, self._step_limit = (task0.fall_limits, task0.v_ref,
                                                             task0.step_limit)
         self._stall = None if task0.stall is None else readings.StallDetector(num_envs, *task0.stall)
+        self._allocate(model, num_envs, num_threads)
+        self._make_specs(model)
+
+    def _allocate(self, model, num_envs: int, num_threads: int | None) -> None:
+        """The state, reading and rollout buffers of N robots, and the stepping threads."""
         n, nstate, k = num_envs, mujoco.mj_stateSize(model, STATE_SPEC), self.n_substeps
         # One row per robot: its state (time, qpos, qvel), then its sensordata; one gather of
         # these rows reads every observation (``step_count``, not in the rows, is written after).
@@ -182,7 +187,6 @@ class BipedEnv(EnvBase):
         # One thread: the calling thread steps (no pool to wake up).
         self._rollout = mj_rollout.Rollout(nthread=threads if threads > 1 else 0)
         self._thread_datas = [mujoco.MjData(model) for _ in range(threads)]
-        self._make_specs(model)
 
     def _make_specs(self, model) -> None:
         shape = self.batch_size

@@ -1,22 +1,10 @@
-# B4LC, hand-tuned: the paper's "non-optimized" baseline, the base of the PSO (trainer=pso) and of
-# the EM-RL CFV (trainer=emrl). A heel-strike WALK inside all eight human-walk bounds of
-# evaluation.WALK_BOUNDS on flat ground, CFV off (seeds 0-29 / 100-129: 30/30 and 30/30 at
-# 1.24 / 1.25 m/s, step 0.465 / 0.463 s of 0.55 / 0.56 m, peak foot force 1.48 / 1.47 body weights,
-# double support 0.26, stance 0.63, stance knee 0.49 rad, swing knee 1.21 rad, 2026-12-17). The
-# swing foot is held toe up (ankle.swing_foot_pitch -0.21: heel first), the landing gate is late
-# (phases.min_swing 0.26 s) and the stance ankle has per-phase references and a double-support
-# hand-over (docs/experiments/gait_tuning.md, "Per-phase stance-ankle references"). Leg Propel off: 30/30 at
-# 0.92 m/s (-25 %); Active Hip Swing off: 0/30. Searched from hand_tuned_quick (then named
-# hand_tuned; 21 values, unrounded, 23 min on 2 cores):
+# B4LC, hand-tuned: the paper's "non-optimized" baseline, the base of the PSO and of the EM-RL
+# CFV reflex. A heel-strike walk: the swing foot is held toe up (ankle.swing_foot_pitch), the
+# landing gate is late (phases.min_swing) and the stance ankle has per-phase references and a
+# double-support hand-over. Its gait and Table I: docs/results/gait.md, docs/results/table1.md.
+# 21 values searched from hand_tuned_quick (docs/experiments/gait_tuning.md has the ranges):
 #   python scripts/tune_reflexes.py --preset hand_tuned_quick --particles 24 --seeds 3 --seconds 12
-#     --iterations 30 --seed 31 --cfv off --gait-weight 6 --range ankle.swing_foot_pitch=-0.5:0
-#     phases.min_swing=0.2:0.32 phases.min_double_support=0:0.1 ankle.stance_angle=-0.2:0.05
-#     ankle.propel_angle=-0.05:0.3 ankle.kp_propel=50:250 foot_placement.theta0=0.05:0.3
-#     foot_placement.c_v=0.15:0.4 foot_placement.retraction=0:10 foot_placement.kp_swing=100:250
-#     knee.extend_after=0.1:0.3 knee.landing_angle=0:0.2 knee.acceptance_angle=0.1:0.3
-#     knee.kp_stance=250:500 knee.propel_angle=0.3:0.9 knee.kp_propel=30:400
-#     phases.propel_angle=0.1:0.3 phases.max_propulsion=0.1:0.3 motor_patterns.params.2=0.3:0.8
-#     motor_patterns.params.5=0.1:0.3 posture.pitch_ref=0:0.15 --output hand_tuned.yaml
+#     --iterations 30 --seed 31 --cfv off --gait-weight 6 --range <21 ranges> --output hand_tuned.yaml
 # Units: s, rad, N, N m, m/s.
 control_timestep: 0.002      # s; must equal the env's control_timestep
 v_ref: 1.2                   # m/s, reference walking speed (paper Section VI-A)

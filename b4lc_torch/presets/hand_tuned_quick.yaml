@@ -1,16 +1,11 @@
-# B4LC, a walk of quick short steps (named hand_tuned until 2026-12-17, when the heel-strike walk
-# hand_tuned.yaml was searched from it; the shipped EM-RL CFV reflex was learned on it). A WALK:
-# no flight phase, double support 23 % and stance 61 % of the stride (human: 20-24 %, 60-62 %), the stance knee flexed 0.42-0.43 rad at most, peak foot force 1.6 body weights (README,
-# gait report). 25 values (phase switches, knee, swing hip, ankle stiffness, Leg Propel and Active
-# Hip Swing amplitudes and timing, trunk pitch; 22 of them moved) searched from hand_tuned_crouched
-# with the gait report in the fitness (CFV off, flat ground, 2026-12-17, 21 min):
+# B4LC, a walk of quick short steps, the base of the shipped 10 cm CFV reflex
+# (checkpoints/cfv_rough_quick.pt) and the start of the search that made hand_tuned.yaml. 25 values
+# (phase switches, knee, swing hip, ankle stiffness, motor patterns, trunk pitch) searched with the
+# gait report in the fitness, CFV off, flat ground (the full command:
+# docs/experiments/gait_tuning.md, "A straighter walk"), rounded to 4 digits:
 #   python scripts/tune_reflexes.py --preset hand_tuned_crouched --particles 24 --seeds 3 --seconds 12
 #     --iterations 40 --seed 7 --cfv off --gait-weight 3 --gains <25 values> --range <25 ranges>
-# (the full command: docs/experiments/gait_tuning.md, "A straighter walk"), values rounded to 4 digits. The
-# rest comes from hand_tuned_crouched: late-swing leg retraction (foot_placement.retraction, chosen
-# on 2 cm rough ground, seeds 6000-6059), the swing knee's slope term (knee.c_ground, 5° slopes,
-# seeds 0-7) and the foot-placement cap (foot_placement.max_angle, 200 / 300 N forward pushes,
-# seeds 0-239). It misses two human-walk bounds: step 0.37 s and 1.6 body weights. Units: s, rad, N, N m, m/s.
+# Its gait: docs/results/gait.md. Units: s, rad, N, N m, m/s.
 control_timestep: 0.002      # s; must equal the env's control_timestep
 v_ref: 1.2                   # m/s, reference walking speed (paper Section VI-A)
 contact_force: 60.0          # N under heel + toe that counts as ground contact

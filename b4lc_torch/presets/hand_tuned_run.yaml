@@ -1,10 +1,10 @@
-# B4LC, hand-tuned RUN: the earlier base gait, kept for comparison with the walk (hand_tuned.yaml):
-# a stiff-legged slow run with no foot on the ground for ~40 % of cyclic walking (README, Gait).
-# Motor patterns set by hand (T_h2 = 0.7 keeps the mean speed at 1.34 m/s, within 15 % of V_ref);
-# it walks on flat ground WITHOUT the CFV reflex, its reflex gains refined by a batched PSO search
-# within ±40 % of hand-set values: python scripts/tune_reflexes.py --preset <this, before> --cfv off
-# --particles 16 --seeds 2 --seconds 12 --iterations 30 (seed 0). Units: s, rad, N, N m, m/s.
-# Sign conventions are those of suites/biped.xml (hip_y > 0 extension, ankle_y > 0 plantar-flexion).
+# B4LC, hand-tuned run: an earlier base gait kept for comparison with the walk hand_tuned.yaml,
+# a stiff-legged slow run with a flight phase. Motor patterns set by hand; reflex gains refined by a
+# batched PSO search within ±40 % of hand-set values, CFV off:
+#   python scripts/tune_reflexes.py --preset <this, before> --cfv off --particles 16 --seeds 2
+#     --seconds 12 --iterations 30
+# Its gait: docs/results/gait.md. Sign conventions are those of suites/biped.xml (hip_y > 0
+# extension, ankle_y > 0 plantar-flexion). Units: s, rad, N, N m, m/s.
 control_timestep: 0.002      # s; must equal the env's control_timestep
 v_ref: 1.2                   # m/s, reference walking speed (paper Section VI-A)
 contact_force: 60.0          # N under heel + toe that counts as ground contact

@@ -1,16 +1,8 @@
 # B4LC with the PSO-optimized motor patterns of the heel-strike walk hand_tuned.yaml (every other
-# value is its own). The run (200 iterations x 20 particles x 2 episodes, omega 0.9 -> 0.4 at
-# iteration 160, fitness (5)-(9) with the effort and mean-speed terms k5, k6, 20 walking steps per
-# episode, CFV off, flat ground; 76 min on one worker beside 2-4 other simulations, 2026-12-17/18):
-#   .venv/bin/python scripts/train.py trainer=pso seed=0 trainer.k2=15 trainer.k3=500 trainer.k5=0.02
-#     trainer.k6=5000 trainer.steps=20 trainer.time_limit=14 trainer.episodes_per_particle=2
-#     trainer.final_validation=10 trainer.workers=1 trainer.num_threads=1 run_dir=outputs/pso_heel/seed0
-#     trainer.export_preset=outputs/pso_heel/optimized.yaml
-# The final validation picked personal best 2 (mean fitness -63.9 over 10 x 2 fresh episodes; the
-# global best -64.5). The swarm switches Leg Propel off (A_a = 0.0024), shortens Active Hip Swing
-# and weakens it (A_h 0.186 -> 0.150). Table I against hand_tuned: README, Results. It walks more
-# crouched and with quicker steps than hand_tuned (stance knee 0.75 rad, 1.9 body weights, 0.41 s).
-# Units: s, rad, N, N m, m/s.
+# value is its own): fitness (5)-(9) with the effort and mean-speed terms k5, k6, CFV off, flat
+# ground, the best of a final validation of the personal bests. Made by
+#   python scripts/train.py experiment=pso_heel trainer.export_preset=outputs/pso_heel/optimized.yaml
+# Table I against hand_tuned: docs/results/table1.md. Units: s, rad, N, N m, m/s.
 control_timestep: 0.002      # s; must equal the env's control_timestep
 v_ref: 1.2                   # m/s, reference walking speed (paper Section VI-A)
 contact_force: 60.0          # N under heel + toe that counts as ground contact

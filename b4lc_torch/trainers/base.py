@@ -25,7 +25,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from b4lc_torch.checkpoints import load_checkpoint, save_checkpoint, to_plain
-from b4lc_torch.control.presets import PRESET_SUFFIXES, load_config, preset_path
+from b4lc_torch.control.presets import load_config
 from b4lc_torch.trainers.settings import ConfigError, RunSettings, as_dict, load_settings, mutable_keys
 
 log = logging.getLogger("b4lc_torch.train")
@@ -206,15 +206,6 @@ def episode_seed(seed: int, index: int, batch: int, stream: int = 0) -> int:
     entropy = [int(seed), int(stream), int(index)]
     state = np.random.SeedSequence(entropy).generate_state(1, dtype=np.uint32)[0]
     return int(state) % (2**32 - int(batch))
-
-
-def resolve_preset(name: str, key: str = "trainer.base_controller") -> str | Path:
-    """A preset name (``b4lc_torch/presets/<name>.yaml``) or a YAML path, checked to exist."""
-    try:
-        preset_path(name)
-    except (ValueError, FileNotFoundError) as e:
-        raise ConfigError(f"{key}: {e}") from None
-    return Path(name) if Path(name).suffix in PRESET_SUFFIXES else name
 
 
 # ------------------------------------------------------------------------------ logging

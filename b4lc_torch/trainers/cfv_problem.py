@@ -13,25 +13,22 @@ from __future__ import annotations
 
 import functools
 import logging
-from pathlib import Path
 
 import torch
 from tensordict import TensorDict
 
-from b4lc_torch.control.reflexes.cfv import CFVSlot
 from b4lc_torch.control.controller import B4LC
-from b4lc_torch.control.presets import preset_names
-from b4lc_torch.rollout import rollout_batch
+from b4lc_torch.control.reflexes.cfv import CFVSlot
 from b4lc_torch.modules.cfv import CFVNetwork, RBFBasis
-from b4lc_torch.trainers.base import episode_seed, resolve_preset
+from b4lc_torch.rollout import rollout_batch
+from b4lc_torch.trainers.base import episode_seed
 from b4lc_torch.trainers.settings import CFVTaskSettings
 from b4lc_torch.workers import default_threads, make_workers
 from suites import terrain
 
 log = logging.getLogger("b4lc_torch.train")
 
-__all__ = ["EVAL_COLUMNS", "RETURN_FUNCTIONS", "ReflexProblem", "cfv_network", "mean_policy_row",
-           "resolve_base_controller"]
+__all__ = ["EVAL_COLUMNS", "RETURN_FUNCTIONS", "ReflexProblem", "cfv_network", "mean_policy_row"]
 
 #: ``trainer.return_per`` -> the function of :mod:`b4lc_torch.metrics` that returns an episode's return.
 RETURN_FUNCTIONS = {"time": "xcom_return", "step": "xcom_return_per_step"}
@@ -40,16 +37,6 @@ EVAL_COLUMNS = ("update", "episodes", "return", "return_min", "return_max", "wal
 #: Seed streams of :func:`~b4lc_torch.trainers.base.episode_seed`: training episodes and
 #: mean-policy evaluations.
 TRAIN_STREAM, EVAL_STREAM = 1, 2
-
-
-def resolve_base_controller(name: str) -> str | Path:
-    """``optimized`` falls back to ``hand_tuned`` (with a log line) when that preset does not
-    exist (no PSO result exported to ``b4lc_torch/presets/optimized.yaml``)."""
-    if name == "optimized" and name not in preset_names():
-        log.info("base controller: no optimized preset (export a PSO result with "
-                 "trainer.export_preset=b4lc_torch/presets/optimized.yaml); falling back to hand_tuned")
-        name = "hand_tuned"
-    return resolve_preset(name)
 
 
 def cfv_network(s: CFVTaskSettings, seed: int) -> CFVNetwork:

@@ -33,6 +33,7 @@ from typing import Any
 import torch
 from tensordict import TensorDict
 
+from b4lc_torch.control.presets import preset_reference
 from b4lc_torch.control.reflexes.cfv import CFVSlot, cfv_layout
 from b4lc_torch.objectives.emrl import EMRLLoss
 from b4lc_torch.trainers.base import Trainer, episode_seed
@@ -42,7 +43,6 @@ from b4lc_torch.trainers.cfv_problem import (
     ReflexProblem,
     cfv_network,
     mean_policy_row,
-    resolve_base_controller,
 )
 from b4lc_torch.trainers.settings import EMRLSettings
 
@@ -64,7 +64,7 @@ class EMRLTrainer(Trainer):
 
     def build(self, ck: dict | None) -> None:
         s = self.settings
-        self.base_config = self.load_controller(resolve_base_controller(s.base_controller), ck)
+        self.base_config = self.load_controller(preset_reference(s.base_controller), ck)
         self.net = cfv_network(s, self.seed)
         self.slot = CFVSlot(self.net)
         self.loss = EMRLLoss(self.net, num_best=s.num_best, explore_scale=s.explore_scale,

@@ -37,6 +37,7 @@ from torchrl.modules import MLP, ValueOperator
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
+from b4lc_torch.control.presets import preset_reference
 from b4lc_torch.control.reflexes.cfv import CFVSlot, cfv_layout
 from b4lc_torch.envs.reflex import make_reflex_env
 from b4lc_torch.modules.actor import BoundedScale, make_cfv_actor
@@ -63,7 +64,7 @@ class PPOTrainer(Trainer):
 
     def build(self, ck: dict | None) -> None:
         s = self.settings
-        self.base_config = self.load_controller(cfv.resolve_base_controller(s.base_controller), ck)
+        self.base_config = self.load_controller(preset_reference(s.base_controller), ck)
         self.net = cfv.cfv_network(s, self.seed)
         self.actor = make_cfv_actor(self.net, sigma_init=s.sigma_init, sigma_min=s.sigma_min,
                                     sigma_max=s.sigma_max)

@@ -38,11 +38,11 @@ from tensordict import TensorDict
 
 from b4lc_torch.control.controller import B4LC
 from b4lc_torch.control.motor_patterns import PARAM_NAMES
-from b4lc_torch.control.presets import write_preset
+from b4lc_torch.control.presets import preset_reference, write_preset
 from b4lc_torch.metrics.summary import episode_walk_violations
 from b4lc_torch.rollout import rollout_batch
 from b4lc_torch.optim.pso import PAPER_BOUNDS, ParticleSwarm, SwitchInertia
-from b4lc_torch.trainers.base import Trainer, episode_seed, resolve_preset
+from b4lc_torch.trainers.base import Trainer, episode_seed
 from b4lc_torch.trainers.settings import PSOSettings
 from b4lc_torch.workers import default_threads, make_workers
 
@@ -185,7 +185,7 @@ class PSOTrainer(Trainer):
 
     def build(self, ck: dict | None) -> None:
         s = self.settings
-        self.base_config = self.load_controller(resolve_preset(s.base_controller), ck)
+        self.base_config = self.load_controller(preset_reference(s.base_controller), ck)
         self.inertia = SwitchInertia(s.w_global, s.w_local, s.switch_iteration)
         self.searcher = ParticleSwarm(
             s.bounds.lower, s.bounds.upper, n_particles=s.n_particles, c1=s.c1, c2=s.c2, inertia=self.inertia,

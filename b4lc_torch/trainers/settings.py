@@ -84,12 +84,9 @@ def mutable_keys(cls: type) -> set[str]:
 
 
 def check_preset(settings: Settings, name: str) -> None:
-    """The field ``name`` names a preset (``b4lc_torch/presets/<name>.yaml``) or a YAML file;
-    ``optimized`` may be missing (the CFV trainers fall back to ``hand_tuned``)."""
+    """The field ``name`` names a preset (``b4lc_torch/presets/<name>.yaml``) or a YAML file."""
     value = getattr(settings, name)
     settings.require(bool(value), name, "must be a preset name or .yaml path")
-    if value == "optimized" and Path(value).suffix not in PRESET_SUFFIXES:
-        return
     try:
         preset_path(value)
     except (ValueError, FileNotFoundError) as e:
