@@ -9,7 +9,7 @@ export MUJOCO_GL ?= egl
 # Headless rendering (EGL / OSMesa) for figures and videos; needs root, skipped when present.
 system:
 	@dpkg -s libegl1 libgl1-mesa-dri libosmesa6 >/dev/null 2>&1 || \
-	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libegl1 libgl1-mesa-dri libosmesa6)
+	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-upgrade libegl1 libgl1-mesa-dri libosmesa6)
 
 $(BIN)/activate: pyproject.toml
 	$(PY) -m venv $(VENV)

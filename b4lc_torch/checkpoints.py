@@ -83,6 +83,16 @@ def save_checkpoint(path: str | Path, kind: str, state: Mapping[str, Any]) -> Pa
     return path
 
 
+def _load_error(err: Exception) -> str:
+    """What ``torch.load`` found wrong, without its advice to load unsafely (``weights_only=False``):
+    a b4lc_torch checkpoint holds only tensors and plain values, which the safe load reads."""
+    lines = [l.strip() for l in str(err).splitlines() if l.strip()]
+    if lines and lines[0].startswith("Weights only load failed"):
+        cause = [l for l in lines[1:] if not l.startswith(("Please file", "Check the documentation", "WeightsUnpickler"))]
+        return (cause[0] if cause else "not a file of tensors and plain values")[:200]
+    return (lines[0] if lines else type(err).__name__)[:200]
+
+
 def load_checkpoint(path: str | Path, kind: str | tuple[str, ...] | None = None) -> dict[str, Any]:
     """Read a trainer checkpoint with plain ``torch.load`` (``weights_only=True``).
 
@@ -96,9 +106,8 @@ def load_checkpoint(path: str | Path, kind: str | tuple[str, ...] | None = None)
     try:
         ck = torch.load(path, map_location="cpu")
     except Exception as err:  # noqa: BLE001 - any unpickling/zip error means "unreadable"
-        msg = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         raise CheckpointError(f"checkpoint {path} is corrupted or not a torch checkpoint "
-                              f"({type(err).__name__}: {msg[:200]})") from None
+                              f"({type(err).__name__}: {_load_error(err)})") from None
     if not isinstance(ck, dict) or ck.get("format") != FORMAT:
         raise CheckpointError(f"{path} is not a b4lc_torch trainer checkpoint "
                               f"(missing format tag {FORMAT!r})")

@@ -1,7 +1,9 @@
 """Command-line helpers shared by the Hydra entry scripts."""
 from __future__ import annotations
 
+import difflib
 import functools
+import sys
 from pathlib import Path
 
 from hydra.core.hydra_config import HydraConfig
@@ -78,3 +80,39 @@ def cfv_argument(cfg, default: str | None = None) -> str | None:
         return None
     choice = str(choice)
     return to_absolute_path(choice) if choice.endswith(".pt") else choice
+
+
+def check_overrides(config_name: str, argv: list[str]) -> None:
+    """Stop with a one-line error (exit status 2) for a command-line setting that the config
+    ``configs/<config_name>.yaml`` does not have (``trainer.iteratons=5``: the closest name is
+    suggested) or a config-group choice that does not exist (``trainer=nosuch``), before Hydra
+    composes the run. ``+key=`` / ``++key=`` (deliberate additions) and ``hydra.*`` pass."""
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    configs = Path(__file__).resolve().parents[1] / "configs"
+    pairs = [a.partition("=") for a in argv if "=" in a and not a.startswith(("+", "~", "hydra."))]
+    groups = {d.name for d in configs.iterdir() if d.is_dir()}
+    choices = [f"{k}={v}" for k, _, v in pairs if k in groups]
+    for key, _, value in pairs:  # an optional group (experiment) would take an unknown choice silently
+        if key in groups and value not in ("null", "") and not (configs / key / f"{value}.yaml").is_file():
+            known = sorted(p.stem for p in (configs / key).glob("*.yaml"))
+            _stop(f"{key}: no choice {value!r} (known: {', '.join(known)})")
+    with initialize_config_dir(config_dir=str(configs), version_base=None):
+        cfg = compose(config_name, overrides=choices)
+    missing = object()
+    for key, _, _ in pairs:
+        if key in groups or key == CLI_KEY or OmegaConf.select(cfg, key, default=missing) is not missing:
+            continue
+        parent, _, leaf = key.rpartition(".")
+        node = OmegaConf.select(cfg, parent) if parent else cfg
+        known = list(node.keys()) if OmegaConf.is_dict(node) else []
+        close = difflib.get_close_matches(leaf, known, n=1)
+        hint = f"did you mean {'.'.join(filter(None, (parent, close[0])))}?" if close else \
+            f"known: {', '.join(sorted(known))}"
+        _stop(f"{key}: no such setting; {hint}")
+
+
+def _stop(message: str) -> None:
+    print(f"error: {message}", file=sys.stderr)
+    sys.exit(2)

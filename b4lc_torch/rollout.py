@@ -114,8 +114,10 @@ def rollout_batch(policy: B4LC, task: str = "walk", num_envs: int = 1, seed: int
             td = env.reset().update(policy.state_spec(env.batch_size).zero())
             for key, value in (inputs or {}).items():
                 td.set(key, value)
-            for _ in range(max_steps):
+            for k in range(max_steps):
                 td, root = closed_loop_step(env, policy, td, inputs)
+                if k == 0 and progress is not None:
+                    bar.reset()  # the ETA counts from here, after a compiled policy's compilation
                 if on_step is not None:
                     on_step(env, td)
                 rows.append(td if keys is None else td.select(*keys))

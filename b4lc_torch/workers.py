@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
@@ -41,6 +42,12 @@ def _init_worker(factory: Callable[[], Any]) -> None:
     global _PROBLEM
     torch.set_num_threads(1)  # the worker's cores belong to its physics thread
     _PROBLEM = factory()
+
+
+def _init_process(factory: Callable[[], Any]) -> None:
+    # Ctrl-C reaches the whole process group: the parent stops the run and shuts the pool down.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _init_worker(factory)
 
 
 def _call(method: str, seed: int, n: int, kwargs: dict) -> TensorDict:
@@ -91,7 +98,7 @@ class RobotWorkers(_SplitWorkers):
             raise ValueError(f"workers must be >= 1, got {workers}")
         self.workers = int(workers)
         self._pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"),
-                                         initializer=_init_worker, initargs=(factory,))
+                                         initializer=_init_process, initargs=(factory,))
 
     def _open(self) -> bool:
         return self._pool is not None

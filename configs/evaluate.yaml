@@ -8,7 +8,7 @@ cfv: null               # pi | off | <learned CFV checkpoint .pt>; null: on roug
 checkpoint: null        # learned CFV checkpoint (.pt, e.g. an EM-RL run's checkpoint.pt); same as cfv=<path>
 ablate: []              # motor patterns switched off in `controller` (not the baseline): leg_propel, active_hip_swing
 baseline_cfv: null      # the baseline's CFV (pi | off | <.pt>); null: the same as the controller's
-baseline: hand_tuned    # Table I "before" row: this preset on the same seeds (null: no Table I)
+baseline: null          # Table I "before" row: this preset on the same seeds (null: no Table I)
 max_height: 0.04        # m, terrain structures (rough only)
 density: null           # structures per m² of rough ground (null: the task's default, 1.2)
 slope_deg: 5.0          # incline (deg, > 0 uphill) after the flat start (slope only)

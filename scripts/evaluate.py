@@ -6,8 +6,8 @@
     python scripts/evaluate.py task=slope slope_deg=-5 episodes=30
 
 Episode i runs robot i of one batched env, seeded ``seed + i``; it ends at a fall, at ``steps``
-walking steps (success) or after ``time_limit`` s. Table I compares ``baseline`` ("before",
-default hand_tuned) with ``controller`` ("after") on the same seeds and CFV setting. A push
+walking steps (success) or after ``time_limit`` s. With ``baseline=<preset>`` Table I compares it
+("before") with ``controller`` ("after") on the same seeds and CFV setting (``baseline_cfv``: another). A push
 (``push_force`` N on the pelvis, ``push_duration`` s from ``push_time`` s after each robot's cyclic
 walking starts, :class:`b4lc_torch.perturbations.CyclicPush`) perturbs both. Metric
 definitions: ``b4lc_torch.metrics``; the episodes: ``b4lc_torch.evaluation``; the text: ``b4lc_torch.reports``.
@@ -28,7 +28,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 from b4lc_torch import evaluation as E  # noqa: E402
 from b4lc_torch import reports  # noqa: E402
 from b4lc_torch.cli import (  # noqa: E402
-    cfv_argument, preset_argument, remove_run_dir_on_error, route_controller_override)
+    check_overrides, cfv_argument, preset_argument, remove_run_dir_on_error, route_controller_override)
 from b4lc_torch.metrics.table1 import paired_comparison, table1_comparison  # noqa: E402
 from b4lc_torch.perturbations import CyclicPush  # noqa: E402
 
@@ -97,6 +97,8 @@ def _plain(value):
 @hydra.main(config_path="../configs", config_name="evaluate", version_base=None)
 @remove_run_dir_on_error
 def main(cfg: DictConfig) -> None:
+    if isinstance(cfg.episodes, bool) or not isinstance(cfg.episodes, int) or cfg.episodes < 1:
+        fail(ValueError(f"episodes: must be an integer >= 1, got {cfg.episodes!r}"))
     shipped = str(SHIPPED_CFV) if cfg.task == "rough" and SHIPPED_CFV.is_file() else None
     name, cfv = preset_argument(cfg), cfv_argument(cfg, default=shipped)
     ablate = list(cfg.ablate or [])
@@ -121,9 +123,12 @@ def report(cfg: DictConfig, name: str, cfv: str | None, ablate: list, workers) -
     print(reports.format_table(result))
     print(reports.format_gait_report(result["summary"]))
     out = dict(result, ablate=ablate) if ablate else dict(result)
-    if cfg.baseline:
-        base_name = preset_argument(cfg, "baseline")
-        base_cfv = cfv if cfg.baseline_cfv is None else cfv_argument({"cfv": cfg.baseline_cfv, "checkpoint": None})
+    base_name = preset_argument(cfg, "baseline") if cfg.baseline else None
+    base_cfv = cfv if cfg.baseline_cfv is None else cfv_argument({"cfv": cfg.baseline_cfv, "checkpoint": None})
+    if base_name is not None and (base_name, base_cfv, ablate) == (name, cfv, []):
+        print(f"\nbaseline {cfg.baseline} is the controller itself: no Table I")
+        base_name = None
+    if base_name is not None:
         _, before = evaluate(base_name, cfg, base_cfv, workers=workers)
         rows = table1_comparison(before, result)
         names = (Path(base_name).stem + ("" if cfg.baseline_cfv is None else f" cfv {cfg.baseline_cfv}"),
@@ -139,12 +144,13 @@ def report(cfg: DictConfig, name: str, cfv: str | None, ablate: list, workers) -
         with open(path, "w") as f:
             json.dump(out, f, indent=2, allow_nan=False)
         print(f"wrote {path}")
-        if cfg.baseline:
+        if "table1" in out:
             csv_path = str(Path(path).with_suffix(".csv"))
             reports.write_table1_csv(out["table1"], csv_path, names)
             print(f"wrote {csv_path}")
 
 
 if __name__ == "__main__":
+    check_overrides("evaluate", sys.argv[1:])
     sys.argv = sys.argv[:1] + route_controller_override(sys.argv[1:])
     main()

@@ -15,7 +15,7 @@ from omegaconf import DictConfig
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from b4lc_torch.cli import (  # noqa: E402
-    cfv_argument, preset_argument, remove_run_dir_on_error, route_controller_override)
+    check_overrides, cfv_argument, preset_argument, remove_run_dir_on_error, route_controller_override)
 
 
 @hydra.main(config_path="../configs", config_name="render", version_base=None)
@@ -42,5 +42,6 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
+    check_overrides("render", sys.argv[1:])
     sys.argv = sys.argv[:1] + route_controller_override(sys.argv[1:])
     main()

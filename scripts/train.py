@@ -18,6 +18,7 @@ setting stops the run before any simulation with ``config error: <key>: ...`` (e
 """
 from __future__ import annotations
 
+import shlex
 import sys
 from pathlib import Path
 
@@ -36,6 +37,7 @@ register_configs()
 def main(cfg: DictConfig) -> None:
     from b4lc_torch.checkpoints import CheckpointError
     from b4lc_torch.trainers import ConfigError, make_trainer
+    from b4lc_torch.trainers.base import Interrupted
 
     cfg.experiment = HydraConfig.get().runtime.choices.get("experiment")
     try:
@@ -43,7 +45,13 @@ def main(cfg: DictConfig) -> None:
     except (ConfigError, CheckpointError) as err:
         print(f"config error: {err}", file=sys.stderr)
         sys.exit(2)
-    summary = trainer.train()
+    try:
+        summary = trainer.train()
+    except Interrupted as stop:
+        again = " ".join(shlex.quote(a) for a in sys.argv[1:] if not a.startswith(("resume=", "overwrite=")))
+        print(f"{stop}; continue with: {sys.executable} {sys.argv[0]} {again} resume=true".replace("  ", " "),
+              file=sys.stderr)
+        sys.exit(130)
     for key in ("best_fitness", "best_return", "preset", "figure", "checkpoint"):
         if key in summary:
             value = summary[key]
@@ -51,4 +59,7 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
+    from b4lc_torch.cli import check_overrides
+
+    check_overrides("train", sys.argv[1:])
     main()

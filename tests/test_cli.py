@@ -1,7 +1,9 @@
-"""``b4lc_torch.cli.remove_run_dir_on_error``: a failed Hydra run leaves no run folder behind."""
+"""``b4lc_torch.cli``: a failed Hydra run leaves no run folder behind; a mistyped setting is one line."""
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -55,3 +57,17 @@ def test_failed_evaluate_leaves_no_outputs_folder(tmp_path):
     assert proc.returncode == 2, proc.stderr
     assert "no_such_preset" in proc.stderr
     assert not (tmp_path / "outputs").exists()  # neither outputs/evaluate/<time>/ nor its parents
+
+
+@pytest.mark.parametrize("script, args, message", [
+    ("train.py", ["trainer.iteratons=5"], "error: trainer.iteratons: no such setting; did you mean trainer.iterations?"),
+    ("train.py", ["trainer=nosuch"], "error: trainer: no choice 'nosuch' (known: emrl, ppo, pso)"),
+    ("train.py", ["experiment=emrl_rough9"], "error: experiment: no choice 'emrl_rough9' (known: "),
+    ("evaluate.py", ["episode=3"], "error: episode: no such setting; did you mean episodes?"),
+])
+def test_a_mistyped_setting_is_one_line_naming_it(tmp_path, script, args, message):
+    res = subprocess.run([sys.executable, str(ROOT / "scripts" / script), *args], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2 and res.stdout == "", res.stdout + res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1 and res.stderr.startswith(message), res.stderr
+    assert not (tmp_path / "outputs").exists()

@@ -57,7 +57,8 @@ def test_unknown_preset_is_a_one_line_error(tmp_path):
 
 def test_evaluate_prints_table1_with_baseline(tmp_path):
     out = tmp_path / "eval.json"
-    proc = run(tmp_path, "episodes=2", "steps=2", "time_limit=2.0", f"output={out}", "cfv=off")
+    proc = run(tmp_path, "episodes=2", "steps=2", "time_limit=2.0", f"output={out}", "cfv=off",
+               "controller=optimized", "baseline=hand_tuned")
     assert proc.returncode == 0, proc.stderr
     result = json.loads(out.read_text())
     assert set(result) == {"episodes", "summary", "baseline", "table1", "paired"}
@@ -105,3 +106,17 @@ def test_baseline_cfv_names_the_baselines_cfv(tmp_path):
     assert proc.returncode == 0, proc.stderr
     result = json.loads(out.read_text())
     assert result["baseline"]["cfv"] == "off" and "hand_tuned cfv off" in proc.stdout
+
+
+def test_a_baseline_equal_to_the_controller_runs_once_and_prints_no_table1(tmp_path):
+    out = tmp_path / "eval.json"
+    proc = run(tmp_path, "episodes=1", "steps=1", "time_limit=1.0", f"output={out}", "baseline=hand_tuned")
+    assert proc.returncode == 0, proc.stderr
+    assert "is the controller itself: no Table I" in proc.stdout and "Table I" not in proc.stdout.replace(
+        "no Table I", "")
+    assert set(json.loads(out.read_text())) == {"episodes", "summary"}
+
+
+def test_episodes_below_one_is_an_error_naming_episodes(tmp_path):
+    proc = run(tmp_path, "episodes=0")
+    assert proc.returncode == 2 and proc.stderr.strip() == "error: episodes: must be an integer >= 1, got 0"

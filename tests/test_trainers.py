@@ -17,7 +17,6 @@ import yaml
 from tensordict import TensorDict
 from hydra import compose, initialize_config_dir
 
-from b4lc_torch import evaluation
 from b4lc_torch.checkpoints import CheckpointError, load_checkpoint
 from b4lc_torch.control.reflexes.cfv import CFVSlot, load_cfv_checkpoint
 from b4lc_torch.control.controller import B4LC
@@ -325,7 +324,7 @@ def no_simulation(monkeypatch):
     def forbidden(*args, **kwargs):
         raise AssertionError("simulation started despite a bad config")
 
-    monkeypatch.setattr(evaluation, "make_env", forbidden)
+    monkeypatch.setattr("b4lc_torch.envs.batched.make_env", forbidden)
 
 
 @pytest.mark.parametrize("overrides, key", [
@@ -488,7 +487,7 @@ def test_experiment_composes_to_the_settings_of_its_checkpoint(experiment, check
         {}, {"return_per": "time", "clearance_scale": None, "max_clearance": 0.5})
     assert cfg.seed == ck["config"]["seed"] == 0
     # the shipped reflex loads, and the overlay builds a network of its layout
-    from b4lc_torch.checkpoints import cfv_layout
+    from b4lc_torch.control.reflexes.cfv import cfv_layout
 
     slot = load_cfv_checkpoint(ROOT / "checkpoints" / checkpoint)
     built = cfv_layout(cfv_problem.cfv_network(load_settings(EMRLSettings, cfg.trainer), 0))
@@ -588,13 +587,15 @@ def test_pso_reevaluation_episodes_follow_the_particles():
 def test_emrl_density_reaches_the_terrain(tmp_path, monkeypatch):
     """trainer.density: the structures per m² of every training episode's ground."""
     seen = []
-    real = evaluation.make_env
+    from b4lc_torch.envs import batched
+
+    real = batched.make_env
 
     def spy(*args, **kwargs):
         seen.append(kwargs.get("density"))
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(evaluation, "make_env", spy)
+    monkeypatch.setattr("b4lc_torch.envs.batched.make_env", spy)
     assert make_trainer(make_cfg(tmp_path / "d0", *EMRL_TINY)).settings.density == 1.2  # the task's
     trainer = make_trainer(make_cfg(tmp_path / "d", *EMRL_TINY, "trainer.density=3.0"))
     trainer.problem.run(None, seed=0, n=1)

@@ -14,10 +14,12 @@ checkpoints, the progress-bar loop and the end of a run.
 """
 from __future__ import annotations
 
+import contextlib
 import csv
 import importlib.util
 import logging
 import math
+import signal
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, ClassVar
@@ -87,6 +89,31 @@ def open_run(cfg: Any, kind: str, settings_class: type) -> tuple[RunSettings, An
 
 
 # ------------------------------------------------------------------------------ trainer
+class Interrupted(Exception):
+    """A run stopped by SIGINT or SIGTERM: ``done`` of ``total`` steps completed, and the run's
+    checkpoint holds the state after the last of them (``resume=true`` continues from there)."""
+
+    def __init__(self, kind: str, step_name: str, done: int, total: int, checkpoint: Path):
+        super().__init__(f"{kind} interrupted at {step_name} {done} of {total}")
+        self.done, self.total, self.checkpoint = done, total, checkpoint
+
+
+@contextlib.contextmanager
+def _sigterm_interrupts():
+    """SIGTERM stops the block as Ctrl-C (SIGINT) does, with a KeyboardInterrupt."""
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+    try:
+        previous = signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:  # not the main thread: signals stay as they are
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 class Trainer:
     """Skeleton of a trainer; a subclass sets :attr:`kind`, :attr:`settings_class` and
     :attr:`tables` and writes :meth:`build`, :meth:`step`, :meth:`done`, :meth:`finish` and the
@@ -135,6 +162,9 @@ class Trainer:
         raise NotImplementedError
 
     progress_total = property(lambda self: 0)
+    #: What one step is called, and how many the run has (the interrupt line names them).
+    step_name: ClassVar[str] = "iteration"
+    total_steps = property(lambda self: self.progress_total)
     progress_done = property(lambda self: self.iteration)
 
     def trainer_state(self) -> dict[str, Any]:
@@ -178,17 +208,25 @@ class Trainer:
         return save_checkpoint(self.checkpoint_path, self.kind, self.state_dict())
 
     def train(self) -> dict[str, Any]:
-        """Run the remaining steps, a checkpoint after each, then :meth:`finish`."""
+        """Run the remaining steps, a checkpoint after each (and one of the initial state), then
+        :meth:`finish`. SIGINT or SIGTERM stops the step under way and raises :class:`Interrupted`;
+        the checkpoint on disk is the last completed step's."""
         total = self.progress_total
+        if not self.checkpoint_path.is_file():
+            self.save_checkpoint()
         bar = make_progress(total, min(self.progress_done, total), self.kind, self.run.progress)
         try:
             try:
-                self.start()
-                while not self.done():
-                    out = self.step()
-                    self.save_checkpoint()
-                    bar.update(self.progress_done - bar.n)
-                    bar.set_postfix(self.postfix(out))
+                with _sigterm_interrupts():
+                    self.start()
+                    while not self.done():
+                        out = self.step()
+                        self.save_checkpoint()
+                        bar.update(self.progress_done - bar.n)
+                        bar.set_postfix(self.postfix(out))
+            except KeyboardInterrupt:
+                raise Interrupted(self.kind, self.step_name, self.iteration, self.total_steps,
+                                  self.checkpoint_path) from None
             finally:
                 bar.close()
                 self.logger.close()

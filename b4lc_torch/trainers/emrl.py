@@ -82,6 +82,7 @@ class EMRLTrainer(Trainer):
 
     updates_done = iteration
     progress_total = property(lambda self: self.settings.updates)
+    step_name = "update"
 
     def done(self) -> bool:
         return self.updates_done >= self.settings.updates or self.converged()

@@ -94,6 +94,8 @@ class PPOTrainer(Trainer):
         return self.batches_done
 
     progress_total = property(lambda self: self.settings.batches * self.settings.frames_per_batch)
+    step_name = "batch"
+    total_steps = property(lambda self: self.settings.batches)
     progress_done = property(lambda self: self.frames_done)
 
     def done(self) -> bool:
