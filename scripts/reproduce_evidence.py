@@ -75,14 +75,17 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("files", nargs="*", help="evidence file names in docs/evidence/")
     p.add_argument("--readme", action="store_true", help="also the files the README's results table cites")
+    p.add_argument("--keep", help="write the fresh results into this folder (default: a temporary one)")
     a = p.parse_args()
     files = list(a.files) + (list(README_FILES) if a.readme else [])
     if not files:
         p.error("name evidence files or pass --readme")
     ok = True
     with tempfile.TemporaryDirectory() as tmp:
+        out = Path(a.keep or tmp)
+        out.mkdir(parents=True, exist_ok=True)
         for name in tqdm(files, desc="evidence", unit="file"):
-            same, line = reproduce(name, Path(tmp))
+            same, line = reproduce(name, out)
             tqdm.write(("identical  " if same else "DIFFERENT  ") + line)
             ok &= same
     sys.exit(0 if ok else 1)

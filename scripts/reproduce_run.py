@@ -50,6 +50,7 @@ def main() -> None:
     p.add_argument("--experiment", help="its recipe (configs/experiment/<name>.yaml), if it records none")
     p.add_argument("--episodes", type=int, help="EM-RL / PPO: episodes of the re-run")
     p.add_argument("--iterations", type=int, help="PSO: iterations of the re-run")
+    p.add_argument("--run-dir", help="the re-run's folder (default: a temporary one)")
     a = p.parse_args()
     shipped = torch.load(a.checkpoint, map_location="cpu")
     experiment = a.experiment or shipped["config"].get("experiment")
@@ -58,7 +59,7 @@ def main() -> None:
     budget = ([f"trainer.episodes={a.episodes}"] if a.episodes else []) + (
         [f"trainer.iterations={a.iterations}"] if a.iterations else [])
     with tempfile.TemporaryDirectory() as tmp:
-        run = Path(tmp) / "run"
+        run = Path(a.run_dir or Path(tmp) / "run")
         cmd = [sys.executable, "scripts/train.py", f"experiment={experiment}", f"run_dir={run}", *budget]
         print(" ".join(cmd[1:]), flush=True)
         subprocess.run(cmd, cwd=ROOT, check=True)

@@ -287,7 +287,7 @@ def test_emrl_return_per_step_setting(tmp_path):
 def test_load_cfv_checkpoint_errors(emrl_run, pso_run, tmp_path):
     def one_line(excinfo):
         msg = str(excinfo.value)
-        assert "\n" not in msg
+        assert "\n" not in msg and "weights_only" not in msg  # no advice to load unsafely
         return msg
 
     with pytest.raises(CheckpointError, match="not found") as e:
@@ -297,6 +297,11 @@ def test_load_cfv_checkpoint_errors(emrl_run, pso_run, tmp_path):
     bad.write_bytes(b"this is not a checkpoint")
     with pytest.raises(CheckpointError, match="corrupted") as e:
         load_cfv_checkpoint(bad)
+    one_line(e)
+    garbage = tmp_path / "garbage.pt"
+    garbage.write_bytes(bytes(range(256)) * 4)  # unpickles to an unsupported opcode
+    with pytest.raises(CheckpointError, match="corrupted") as e:
+        load_cfv_checkpoint(garbage)
     one_line(e)
     truncated = tmp_path / "truncated.pt"
     truncated.write_bytes((emrl_run[0] / "checkpoint.pt").read_bytes()[:300])
