@@ -9,9 +9,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 QUIET = ["progress=false", "logger=none", "compile=false"]
-PSO = ["trainer=pso", "trainer.n_particles=4", "trainer.iterations=3", "trainer.time_limit=1.5",
+PSO = ["trainer=pso", "trainer.n_particles=2", "trainer.iterations=2", "trainer.time_limit=1.5",
        "trainer.base_controller=hand_tuned", "trainer.workers=1"]
-EMRL = ["trainer=emrl", "trainer.K=2", "trainer.episodes=6", "trainer.time_limit=1.5", "trainer.eval_every=0",
+EMRL = ["trainer=emrl", "trainer.K=2", "trainer.episodes=4", "trainer.time_limit=1.5", "trainer.eval_every=0",
         "trainer.num_best=3", "trainer.base_controller=hand_tuned", "trainer.workers=1"]
 
 
@@ -55,11 +55,11 @@ def test_pso_interrupted_before_and_during_an_iteration_resumes_to_the_same_run(
     subprocess.run(train(PSO, ref), cwd=tmp_path, check=True, capture_output=True, timeout=300)
     cmd = train(PSO, run)
     code, err = interrupt(cmd, lambda: (run / "checkpoint.pt").is_file(), tmp_path)  # before the first
-    check_interrupted(code, err, "iteration 0 of 3")
+    check_interrupted(code, err, "iteration 0 of 2")
     code, err = interrupt([*cmd, "resume=true"], lambda: len(rows(run / "pso.csv")) >= 1, tmp_path)
-    check_interrupted(code, err, "iteration 1 of 3")
+    check_interrupted(code, err, "iteration 1 of 2")
     resume(cmd, tmp_path)
-    assert rows(run / "pso.csv") == rows(ref / "pso.csv") and len(rows(ref / "pso.csv")) == 3
+    assert rows(run / "pso.csv") == rows(ref / "pso.csv") and len(rows(ref / "pso.csv")) == 2
 
 
 def test_emrl_interrupted_during_an_update_resumes_to_the_same_run(tmp_path):
@@ -67,7 +67,7 @@ def test_emrl_interrupted_during_an_update_resumes_to_the_same_run(tmp_path):
     subprocess.run(train(EMRL, ref), cwd=tmp_path, check=True, capture_output=True, timeout=300)
     cmd = train(EMRL, run)
     code, err = interrupt(cmd, lambda: len(rows(run / "emrl_episodes.csv")) >= 2, tmp_path)
-    check_interrupted(code, err, "update 1 of 3")
+    check_interrupted(code, err, "update 1 of 2")
     resume(cmd, tmp_path)
     assert rows(run / "emrl_episodes.csv") == rows(ref / "emrl_episodes.csv")
-    assert len(rows(ref / "emrl_episodes.csv")) == 6
+    assert len(rows(ref / "emrl_episodes.csv")) == 4

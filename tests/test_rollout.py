@@ -1,4 +1,4 @@
-"""The closed loop of :mod:`b4lc_torch.evaluation`."""
+"""The closed loop of :mod:`b4lc_torch.rollout`."""
 
 
 def test_rollout_progress_bar_counts_the_robots_whose_episode_ended(capsys):
@@ -12,4 +12,6 @@ def test_rollout_progress_bar_counts_the_robots_whose_episode_ended(capsys):
     rollout_batch(policy, "walk", 2, 3, time_limit=3.0, progress="robots 3-4")
     err = capsys.readouterr().err
     assert "robots 3-4" in err and "2/2" in err
-    assert err.count("0/2") == 1, "redrawn while no robot ended (floods a log file)"
+    # Drawn at the start and once more after the first (compiling) step, for the ETA; never again
+    # while no robot ended (a redraw every 0.1 s floods a log file).
+    assert err.count("0/2") == 2, err
