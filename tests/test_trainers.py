@@ -576,19 +576,6 @@ def test_pso_gait_term_subtracts_k7_times_the_walk_violation():
     torch.testing.assert_close(on["fitness"], off["fitness"] - 2.0 * on["f7"].to(off["fitness"].dtype))
 
 
-def test_pso_reevaluation_episodes_follow_the_particles():
-    """reevaluate_best=R: R more robots run the global best after the particles' robots."""
-    kwargs = dict(steps=30, time_limit=1.2, weights=(1.0, 1.0, 5.0, 0.02), v_ref=1.2)
-    problem = pso_mod.MotorPatternProblem(load_config("hand_tuned"), **kwargs)
-    pos = torch.tensor([[0.3, 0.7, 0.2, 0.2, 0.5, 0.2], [0.1, 0.8, 0.9, 0.3, 0.6, 0.9]])
-    best = torch.tensor([0.2, 0.6, 0.5, 0.1, 0.6, 0.3])
-    particles, best_f = problem.evaluate_with_best(pos, 5, best, 2)
-    alone = problem.evaluate(torch.cat([pos, best.expand(2, -1)]), 5)
-    assert particles.batch_size == (2,) and best_f.shape == (2,)
-    torch.testing.assert_close(particles["fitness"], alone["fitness"][:2])
-    torch.testing.assert_close(best_f, alone["fitness"][2:].to(torch.float64))
-
-
 def test_emrl_density_reaches_the_terrain(tmp_path, monkeypatch):
     """trainer.density: the structures per m² of every training episode's ground."""
     seen = []

@@ -29,15 +29,13 @@ def test_pso_problem_split_over_workers_is_bit_identical():
     """Robot i keeps its seed and its parameters in whichever process it runs."""
     pos = torch.tensor([[0.3, 0.7, 0.5, 0.2, 0.7, 0.2], [0.1, 0.8, 0.9, 0.3, 0.6, 0.9],
                         [0.5, 0.6, 0.1, 0.0, 0.4, 0.6]])
-    best = torch.tensor([0.2, 0.6, 0.5, 0.1, 0.6, 0.3])
     one = pso_mod.MotorPatternProblem(load_config("hand_tuned"), **PSO_PROBLEM)
     two = pso_mod.MotorPatternProblem(load_config("hand_tuned"), workers=2, **PSO_PROBLEM)
     try:
-        a, a_best = one.evaluate_with_best(pos, 11, best, 2)
-        b, b_best = two.evaluate_with_best(pos, 11, best, 2)
+        a = one.evaluate(pos, 11)
+        b = two.evaluate(pos, 11)
     finally:
         two.close()
-    assert torch.equal(a_best, b_best)
     assert set(a.keys()) == set(b.keys())
     for key in a.keys():  # bit for bit; f7 (the gait term, off here) is NaN in both
         torch.testing.assert_close(a[key], b[key], rtol=0, atol=0, equal_nan=True, msg=key)

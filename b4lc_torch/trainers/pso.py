@@ -112,29 +112,19 @@ class MotorPatternProblem:
         ``f1``..``f4``, ``walking_steps``, ``fell``, ...) plus ``"control_steps"``. With
         ``episodes`` m > 1, particle p runs robots ``p*m .. p*m+m-1`` and every entry is the
         mean over its m episodes (``fell``: the fraction that fell)."""
-        return self.evaluate_with_best(positions, seed)[0]
-
-    def evaluate_with_best(self, positions: torch.Tensor, seed: int, best: torch.Tensor | None = None,
-                           best_episodes: int = 0) -> tuple[TensorDict, torch.Tensor]:
-        """:meth:`evaluate`, plus ``best_episodes`` further episodes of the position ``best``
-        [6] in the same batched env (robots after the particles'): ``(particles, best_fitness
-        [best_episodes])``, for :meth:`~b4lc_torch.optim.ParticleSwarm.reevaluate_best`."""
         n, m = positions.shape[0], self.episodes
         params = positions.detach().to(torch.float32).repeat_interleave(m, dim=0)
-        if best_episodes:
-            params = torch.cat([params, best.detach().to(torch.float32).expand(best_episodes, -1)])
         if self.workers is None:
             out = self.robot_fitness(seed, len(params), params=params)
         else:
             out = self.workers.run("robot_fitness", seed, len(params), params=params)
         control_steps = int(out["control_steps"].max())
         del out["control_steps"]
-        best_fitness, out = out["fitness"][n * m:].to(torch.float64), out[:n * m]
         if m > 1:
             out = out.apply(lambda x: x.to(torch.float64).view(n, m, *x.shape[1:]).nanmean(1),
                             batch_size=[n])
         out.set("control_steps", torch.full((n,), control_steps, dtype=torch.int64))
-        return out, best_fitness
+        return out
 
     def robot_fitness(self, seed: int, n: int, params: torch.Tensor) -> TensorDict:
         """Eqs. (5)-(9) of ``n`` robots in one env seeded ``seed``, robot i with the motor
