@@ -17,7 +17,9 @@ Layout (every trainer)::
 EM-RL and PPO checkpoints also carry ``"cfv"``: the CFV network's layout (RBF grid, scales)
 and its current mean parameters ``theta``, from which
 :func:`b4lc_torch.control.reflexes.cfv.load_cfv_checkpoint` rebuilds the module for the
-controller's ``cfv`` slot. This module imports only :mod:`torch`, so the controller can import it.
+controller's ``cfv`` slot. The checkpoints shipped with the project (``checkpoints/`` of the
+repository, beside the package of an editable install) are found by name with :func:`shipped`.
+This module imports only :mod:`torch`, so the controller can import it.
 """
 from __future__ import annotations
 
@@ -29,10 +31,13 @@ from typing import Any
 import torch
 from torch import Tensor
 
-__all__ = ["FORMAT", "VERSION", "CheckpointError", "save_checkpoint", "load_checkpoint", "to_plain"]
+__all__ = ["FORMAT", "VERSION", "SHIPPED_DIR", "CheckpointError", "save_checkpoint", "load_checkpoint",
+           "shipped", "shipped_names", "to_plain"]
 
 FORMAT = "b4lc_torch.trainer_checkpoint"
 VERSION = 1
+#: The shipped checkpoints: ``checkpoints/`` of the repository the package lives in.
+SHIPPED_DIR = Path(__file__).resolve().parents[1] / "checkpoints"
 
 
 class CheckpointError(ValueError):
@@ -80,6 +85,20 @@ def save_checkpoint(path: str | Path, kind: str, state: Mapping[str, Any]) -> Pa
     finally:
         if tmp.exists():
             tmp.unlink()
+    return path
+
+
+def shipped_names() -> list[str]:
+    """The names of the shipped checkpoints (``cfv_rough``, ...)."""
+    return sorted(p.stem for p in SHIPPED_DIR.glob("*.pt"))
+
+
+def shipped(name: str) -> Path:
+    """The path of the shipped checkpoint ``name`` (e.g. ``"cfv_rough"``), from any folder."""
+    path = SHIPPED_DIR / f"{name}.pt"
+    if not path.is_file():
+        raise CheckpointError(f"no shipped checkpoint {name!r} in {SHIPPED_DIR} "
+                              f"(shipped: {', '.join(shipped_names()) or 'none'})")
     return path
 
 

@@ -47,7 +47,8 @@ def main(cfg: DictConfig) -> None:
             label = os.path.splitext(os.path.basename(name))[0]
             runs[label] = run_episodes(controller, task=cfg.task, episodes=cfg.episodes, seed=cfg.seed,
                                        steps=cfg.steps, time_limit=cfg.time_limit,
-                                       max_height=cfg.max_height if cfg.task == "rough" else None)
+                                       max_height=cfg.max_height if cfg.task == "rough" else None,
+                                       progress=f"{label}, robots {cfg.seed}-{cfg.seed + cfg.episodes - 1}")
     except (ValueError, FileNotFoundError) as e:  # CheckpointError is a ValueError
         print("error: " + " ".join(str(e).split()), file=sys.stderr)
         sys.exit(2)

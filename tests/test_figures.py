@@ -90,6 +90,7 @@ def test_figures_script_smoke(tmp_path):
     assert proc.returncode == 0, proc.stderr
     for name in (plots.FIG8, plots.FIG9, plots.FIG10):
         assert _png(out / name) and str(out / name) in proc.stdout
+    assert "hand_tuned, robots 0-0" in proc.stderr  # the rollout's progress bar
 
 
 def test_figures_script_unknown_preset(tmp_path):

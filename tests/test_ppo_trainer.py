@@ -1,8 +1,11 @@
-"""Tests of ``trainer=ppo`` (b4lc_torch.trainers.ppo): outputs, checkpoint, resume, the learned
-CFV in evaluation, config checks. Budgets are tiny (2 robots, 2 walking steps per episode)."""
+"""Tests of ``trainer=ppo`` (b4lc_torch.trainers.ppo): outputs, checkpoint, exact resume after
+SIGKILL, the learned CFV in evaluation, config checks. Budgets are tiny (2 robots, 2 walking steps per episode)."""
 from __future__ import annotations
 
 import csv
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -13,7 +16,8 @@ from b4lc_torch.control.reflexes.cfv import load_cfv_checkpoint
 from b4lc_torch.evaluation import run_episodes
 from b4lc_torch.trainers import ConfigError, make_trainer
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = ROOT / "configs"
 PPO_TINY = ["trainer=ppo", "trainer.frames_per_batch=48", "trainer.num_envs=2", "trainer.epochs=1",
             "trainer.minibatch=32", "trainer.steps=2", "trainer.time_limit=4", "trainer.eval_every=1",
             "trainer.eval_episodes=1", "trainer.base_controller=hand_tuned", "compile=false"]
@@ -29,16 +33,49 @@ def read_rows(path: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
+def checkpoint_iteration(path: Path) -> int:
+    try:
+        return torch.load(path, weights_only=True)["iteration"]
+    except (FileNotFoundError, EOFError, RuntimeError):  # not written yet
+        return -1
+
+
+def killed_after_first_batch(run_dir: Path) -> None:
+    """``train.py`` of 2 batches, killed with SIGKILL once batch 0's checkpoint is on disk
+    (collecting batch 1, mid-episode: each robot's episode runs on over the batch boundary)."""
+    cmd = [sys.executable, str(ROOT / "scripts" / "train.py"), *PPO_TINY, "trainer.frames=96",
+           f"run_dir={run_dir}", "progress=false", "logger=csv"]
+    proc = subprocess.Popen(cmd, cwd=run_dir.parent, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 240
+    while checkpoint_iteration(run_dir / "checkpoint.pt") < 1 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert proc.poll() is None, f"the run ended before it was killed: {proc.stderr.read().decode()[-2000:]}"
+    proc.kill()
+    proc.wait(timeout=60)
+    assert checkpoint_iteration(run_dir / "checkpoint.pt") == 1
+
+
 @pytest.fixture(scope="module")
 def ppo_run(tmp_path_factory):
-    run_dir = tmp_path_factory.mktemp("ppo") / "run"
-    trainer = make_trainer(make_cfg(run_dir, *PPO_TINY, "trainer.frames=48"))
-    trainer.train()
+    """An uninterrupted 2-batch run, and the same run killed between its two checkpoints and
+    resumed."""
+    root = tmp_path_factory.mktemp("ppo")
+    make_trainer(make_cfg(root / "uninterrupted", *PPO_TINY, "trainer.frames=96")).train()
+    run_dir = root / "run"
+    killed_after_first_batch(run_dir)
     resumed = make_trainer(make_cfg(run_dir, *PPO_TINY, "trainer.frames=96", "resume=true"))
     assert resumed.batches_done == 1 and resumed.frames_done == 48
-    torch.testing.assert_close(resumed.net.theta, trainer.net.theta)
     summary = resumed.train()
     return run_dir, resumed, summary
+
+
+@pytest.mark.parametrize("table", ["ppo_episodes", "ppo_batches", "ppo_eval"])
+def test_ppo_killed_and_resumed_writes_the_rows_of_the_uninterrupted_run(ppo_run, table):
+    run_dir, _, _ = ppo_run
+    wall_clock = {"seconds"}
+    resumed, uninterrupted = ([{k: v for k, v in r.items() if k not in wall_clock} for r in read_rows(d / f"{table}.csv")]
+                              for d in (run_dir, run_dir.parent / "uninterrupted"))
+    assert resumed and resumed == uninterrupted
 
 
 def test_ppo_run_writes_outputs_and_resumes(ppo_run):

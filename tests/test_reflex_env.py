@@ -119,6 +119,30 @@ def test_partial_reset_restarts_only_the_robots_asked_for():
     env.close()
 
 
+def test_runtime_state_continues_the_episodes_bit_identically():
+    """A fresh env given another's runtime state mid-episode on rough ground (its terrain, RNG
+    and counters included) steps on as that env does, through the next resets too."""
+    env, twin = (make_reflex_env("rough", 2, seed=seed, steps=2, max_height=0.04) for seed in (3, 4))
+    td = env.reset()
+    twin.reset()  # other terrains and initial noise than env's
+    actions = torch.linspace(-20, 20, 2 * 80).reshape(80, 2)
+    for a in actions[:10]:
+        td = env.step_and_maybe_reset(td.set("action", a.expand(2, 2)))[1]
+    twin.load_runtime_state(env.runtime_state())
+    twin_td, after_reset = td.clone(), 0
+    for a in actions[10:]:
+        out, td = env.step_and_maybe_reset(td.set("action", a.expand(2, 2)))
+        twin_out, twin_td = twin.step_and_maybe_reset(twin_td.set("action", a.expand(2, 2)))
+        assert (out == twin_out).all()
+        after_reset += after_reset > 0 or bool(out.get(("next", "done")).any())
+        if after_reset == 3:  # two decisions after a robot's reset
+            break
+    assert after_reset == 3
+    assert env.base._steps.steps.tolist() == twin.base._steps.steps.tolist()
+    env.close()
+    twin.close()
+
+
 def test_done_at_a_fall_and_robots_are_independent():
     env = make_reflex_env("walk", 2, seed=0, steps=10)
     td = env.reset()

@@ -224,7 +224,7 @@ class B4LC(TensorDictModuleBase):
         return {"y": ankle_y, "x": ankle_x, "balance_x": balance_x, "push": push}
 
 
-def load_controller(preset: str | Path = "hand_tuned", cfv: str | None = None,
+def load_controller(preset: str | Path = "hand_tuned", cfv: str | Path | None = None,
                     compile: bool = False, ablate_units=()) -> B4LC:
     """The B4LC policy of a preset name or YAML path; ``cfv`` overrides the preset's CFV kind
     (:func:`~b4lc_torch.control.reflexes.cfv.make_cfv`), ``compile`` runs it through

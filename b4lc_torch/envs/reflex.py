@@ -168,6 +168,22 @@ class ReflexEnv(EnvBase):
                            f"ended before the first CFV decision of cyclic walking (a fall during walking "
                            f"initiation, or a time_limit shorter than it); check the controller preset")
 
+    def runtime_state(self) -> dict:
+        """The base env's :meth:`BipedEnv.runtime_state`, the controller's state at each
+        robot's next step, the held actions and the control steps since each reset."""
+        if self._root is None:
+            raise RuntimeError("ReflexEnv.runtime_state: the env was never reset")
+        return {"base": self.base.runtime_state(), "root": self._root.to_dict(),
+                "rows": torch.from_numpy(self._rows.copy()),
+                "slot": {k: v.clone() for k, v in self.slot.state_dict().items()}}
+
+    def load_runtime_state(self, state: dict) -> None:
+        """Restore :meth:`runtime_state` (of an env built with the same arguments)."""
+        self.base.load_runtime_state(state["base"])
+        self._root = TensorDict.from_dict(state["root"], batch_size=self.batch_size)
+        self._rows[:] = state["rows"].numpy()
+        self.slot.load_state_dict(state["slot"])
+
     def _set_seed(self, seed: int | None) -> None:
         self.base._set_seed(seed)
 

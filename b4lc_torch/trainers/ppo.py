@@ -19,9 +19,9 @@
 
 Settings: :class:`~b4lc_torch.trainers.settings.PPOSettings`.
 Every batch ends with an atomic checkpoint (``checkpoint.pt``, kind ``"ppo"``): actor, critic and
-optimiser state, the counters, the logs and the CFV layout. ``resume=true`` continues from it
-with fresh episodes (the episodes under way at the checkpoint are not resumed). At the end the
-learning curve is drawn (``fig7_ppo.png``, the layout of Fig. 7).
+optimiser state, the counters, the logs, the CFV layout and the episodes under way
+(:meth:`PPOTrainer.runtime_state`). ``resume=true`` continues from it: the resumed run collects
+and logs what the uninterrupted run does. At the end the learning curve is drawn (``fig7_ppo.png``, the layout of Fig. 7).
 """
 from __future__ import annotations
 
@@ -30,6 +30,7 @@ import time
 from typing import Any
 
 import torch
+from tensordict import TensorDict
 from torch import nn
 from torchrl.collectors import Collector
 from torchrl.envs import RewardSum, StepCounter, TransformedEnv
@@ -80,6 +81,7 @@ class PPOTrainer(Trainer):
                                        {"params": self.critic.parameters(), "lr": s.critic_lr}])
         self.batches_done = self.frames_done = self.episodes_done = 0
         self.collector = None
+        self._runtime = None if ck is None else ck.get("runtime")
         if ck is not None:
             self.actor.load_state_dict(ck["actor"])
             self.critic.load_state_dict(ck["critic"])
@@ -168,9 +170,28 @@ class PPOTrainer(Trainer):
         return row["return"]
 
     def trainer_state(self) -> dict[str, Any]:
-        return {"frames": self.frames_done, "episodes": self.episodes_done,
-                "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
-                "optim": self.optim.state_dict(), "cfv": cfv_layout(self.net), "sigma": self.sigma}
+        state = {"frames": self.frames_done, "episodes": self.episodes_done,
+                 "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
+                 "optim": self.optim.state_dict(), "cfv": cfv_layout(self.net), "sigma": self.sigma}
+        if self.collector is not None:
+            state["runtime"] = self.runtime_state()
+        return state
+
+    def runtime_state(self) -> dict[str, Any]:
+        """What the next batch continues from: the episodes under way (the reflex env's
+        :meth:`~b4lc_torch.envs.reflex.ReflexEnv.runtime_state` and the collector's carried
+        observations, episode returns and counters) and torch's RNG (the exploration noise)."""
+        return {"env": self.collector.env.base_env.runtime_state(),
+                "carrier": self.collector._carrier.to_dict(),
+                "rng": torch.get_rng_state()}
+
+    def load_runtime_state(self, state: dict[str, Any]) -> None:
+        """Continue the episodes of :meth:`runtime_state` in the new collector: a run resumed
+        after batch k collects batch k + 1 as the uninterrupted run does."""
+        self.collector.env.base_env.load_runtime_state(state["env"])
+        carrier = self.collector._carrier  # torchrl keeps no public handle on it
+        carrier.update(TensorDict.from_dict(state["carrier"], batch_size=carrier.batch_size))
+        torch.set_rng_state(state["rng"])
 
     def start(self) -> None:
         """The initial CFV's evaluation (the start of the mean-policy curve), then the collector
@@ -183,6 +204,8 @@ class PPOTrainer(Trainer):
             torch.manual_seed(episode_seed(self.seed, self.batches_done, 1, cfv.TRAIN_STREAM))
             self.collector = Collector(self.make_env(), self.actor, frames_per_batch=s.frames_per_batch,
                                        total_frames=left, auto_register_policy_transforms=False)
+            if self._runtime is not None:
+                self.load_runtime_state(self._runtime)
             self._batches = iter(self.collector)
 
     def step(self) -> dict[str, Any]:
