@@ -179,6 +179,9 @@
     <framepos name="sole_right" objtype="site" objname="sole_right"/>
     <framelinvel name="sole_vel_left" objtype="site" objname="sole_left"/>
     <framelinvel name="sole_vel_right" objtype="site" objname="sole_right"/>
+    <!-- net contact force on each foot, world frame (the ground reaction force a force plate reads) -->
+    <contact name="grf_left" body1="foot_left" data="force" reduce="netforce"/>
+    <contact name="grf_right" body1="foot_right" data="force" reduce="netforce"/>
     <touch name="heel_left" site="heel_left"/>
     <touch name="toe_left" site="toe_left"/>
     <touch name="heel_right" site="heel_right"/>

@@ -76,7 +76,7 @@ def xcom(com: np.ndarray, com_vel: np.ndarray, omega0: float = OMEGA0) -> np.nda
 READINGS = {
     "joint_pos": 21, "joint_vel": 21, "pelvis_pos": 3, "pelvis_rpy": 3, "pelvis_vel": 3,
     "pelvis_angvel": 3, "torso_rpy": 3, "torso_angvel": 3, "com": 3, "com_vel": 3, "xcom": 3,
-    "foot_pos": 6, "foot_vel": 6, "foot_force": 4,
+    "foot_pos": 6, "foot_vel": 6, "foot_force": 4, "foot_grf": 6,
 }
 # Where each copied reading comes from: ("qpos" | "qvel", first index) or the sensors it joins.
 _SOURCES = {
@@ -85,6 +85,7 @@ _SOURCES = {
     "com": ("com",), "com_vel": ("com_vel",), "foot_pos": ("sole_left", "sole_right"),
     "foot_vel": ("sole_vel_left", "sole_vel_right"),
     "foot_force": ("heel_left", "toe_left", "heel_right", "toe_right"),
+    "foot_grf": ("grf_left", "grf_right"),  # the force of each foot on the ground: negated in gather
 }
 
 
@@ -133,6 +134,7 @@ class PackedReadings:
         out[..., s["pelvis_rpy"]] = rpy[..., 0, :]
         out[..., s["torso_rpy"]] = rpy[..., 1, :]
         out[..., s["xcom"]] = xcom(out[..., s["com"]], out[..., s["com_vel"]])
+        np.negative(out[..., s["foot_grf"]], out=out[..., s["foot_grf"]])
         return out
 
     def split(self, row: np.ndarray) -> dict[str, np.ndarray]:
@@ -154,7 +156,12 @@ def observe(qpos: np.ndarray, qvel: np.ndarray, sensordata: np.ndarray,
     * ``torso_rpy`` [3], ``torso_angvel`` [3]: the upper body above the abdomen joints.
     * ``com`` [3], ``com_vel`` [3], ``xcom`` [3]: whole-body centre of mass, its velocity, XcoM.
     * ``foot_pos`` [6], ``foot_vel`` [6]: sole centre of the left then right foot.
-    * ``foot_force`` [4]: normal contact force (N) under heel and toe, left then right.
+    * ``foot_force`` [4]: normal contact force (N) under heel and toe, left then right: the sum
+      over the contacts in each touch site, the foot-contact signal of the controller. Not a
+      ground reaction force: on rough ground the contacts on a structure's walls push from
+      opposite sides, and their normal forces add up where they cancel in the net force.
+    * ``foot_grf`` [6]: the ground reaction force (N, world frame) on the left then right foot,
+      the net force of all its contacts (what a force plate reads).
     """
     nq, nv = qpos.shape[-1], qvel.shape[-1]
     packed = PackedReadings(layout, 0, nq, nq + nv) if packed is None else packed

@@ -46,6 +46,9 @@ def gait_td(stride=100, stance=60, cycles=6, offset=50, load=700.0):
     td["next", "b4lc", "phase"][0] = phase
     td["b4lc", "phase"][0] = prev
     td["next", "foot_force"] = force
+    grf = torch.zeros(1, T, 6)
+    grf[..., 2], grf[..., 5] = force[..., :2].sum(-1), force[..., 2:].sum(-1)  # level ground: all normals vertical
+    td["next", "foot_grf"] = grf
     td["next", "joint_pos"] = knee
     td["next", "foot_pos"] = feet
     t = torch.arange(T, dtype=torch.float32)
@@ -110,6 +113,16 @@ def test_run_has_flight_and_no_double_support():
     assert g["double_support_fraction"].item() == 0.0
     assert g["stance_fraction"].item() == pytest.approx(0.35, abs=0.01)
     assert g["peak_grf_bw"].item() == pytest.approx(3.0, abs=3e-3)
+
+
+def test_peak_grf_is_the_net_vertical_force_not_the_touch_sum():
+    """A foot wedged against a structure's walls: the touch sensors add the opposing contacts'
+    normal forces (20 BW here), the net vertical force stays at the load."""
+    td = gait_td()
+    td["next", "foot_force"][..., 0] *= torch.where(td["next", "foot_force"][..., 0] > 0.9 * BW, 20.0, 1.0)
+    g = M.gait_report(td, body_weight=BW)
+    assert g["peak_grf_bw"].item() == pytest.approx(1.0, abs=3e-3)
+    assert g["stance_fraction"].item() == pytest.approx(0.6, abs=0.01)  # stances come from the touch sensors
 
 
 def test_chatter_is_debounced_and_incomplete_stances_are_left_out():

@@ -31,7 +31,7 @@ from suites import biped, readings
 OBS_DIMS = {
     "joint_pos": 21, "joint_vel": 21, "pelvis_pos": 3, "pelvis_rpy": 3, "pelvis_vel": 3,
     "pelvis_angvel": 3, "torso_rpy": 3, "torso_angvel": 3, "com": 3, "com_vel": 3, "xcom": 3,
-    "foot_pos": 6, "foot_vel": 6, "foot_force": 4, "time": 1, "step_count": 1,
+    "foot_pos": 6, "foot_vel": 6, "foot_force": 4, "foot_grf": 6, "time": 1, "step_count": 1,
 }
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS  # layout of a state row: time, qpos, qvel, ...
 # Layout of a control row: ctrl [nu], qfrc_applied [nv], xfrc_applied [nbody, 6]. mj_step reads

@@ -172,6 +172,12 @@ def _foot_load(td: TensorDictBase) -> torch.Tensor:
     return load.view(*load.shape[:-1], 2, 2).sum(-1)
 
 
+def _vertical_grf(td: TensorDictBase) -> torch.Tensor:
+    """``[B, T, 2]`` vertical ground reaction force on each foot after the step (N): the world-z
+    component of the net force of its contacts (``("next", "foot_grf")``)."""
+    return td.get(("next", "foot_grf"))[..., [2, 5]]
+
+
 def _masked_sum(x: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     return torch.where(mask, x, torch.zeros((), dtype=x.dtype, device=x.device)).sum(1)
 

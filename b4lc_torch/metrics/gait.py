@@ -15,7 +15,8 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 
 from b4lc_torch.metrics.cycles import cycle_bounds, heel_strikes
-from b4lc_torch.metrics.episode import _foot_load, _masked_mean, control_dt, cyclic_walking, episode_mask
+from b4lc_torch.metrics.episode import (
+    _foot_load, _masked_mean, _vertical_grf, control_dt, cyclic_walking, episode_mask)
 from suites.readings import KNEE, leg_columns
 
 __all__ = [
@@ -40,7 +41,7 @@ GAIT_KEYS = ("flight_fraction", "double_support_fraction", "stance_fraction", "s
 #: gives every per-episode figure of :func:`~b4lc_torch.metrics.summary.summarise` (the PSO's gait
 #: term ``k7``).
 GAIT_REPORT_KEYS = ("step_count", ("b4lc", "phase"), ("next", "b4lc", "phase"), ("next", "pelvis_pos"),
-                    ("next", "joint_pos"), ("next", "foot_pos"), ("next", "foot_force"))
+                    ("next", "joint_pos"), ("next", "foot_pos"), ("next", "foot_force"), ("next", "foot_grf"))
 #: Human level walking at about 1.2 m/s, ``(low, high)`` of typical adult values, beside the gait
 #: report. Sources: Winter, *Biomechanics and Motor Control of Human Movement* (4th ed. 2009),
 #: ch. 5 and appendix A (step and stride times, stance and double support, knee angles, vertical
@@ -205,9 +206,13 @@ def step_length(td: TensorDictBase) -> torch.Tensor:
 
 def peak_grf_bw(td: TensorDictBase, body_weight: float, force: float = LOAD_THRESHOLD,
                 stances: list | None = None) -> torch.Tensor:
-    """``[B]`` mean over complete stances of the peak normal force under the stance foot, in body
-    weights (human walking: two peaks of ≈ 1.1-1.2; running ≈ 2.5-3)."""
-    load = _foot_load(td)
+    """``[B]`` mean over complete stances of the peak vertical ground reaction force on the stance
+    foot (the net force of its contacts, a force plate's reading), in body weights (human walking:
+    two peaks of ≈ 1.1-1.2; running ≈ 2.5-3). Not the touch sensors' sum of normal forces
+    (``foot_force``, which finds the stances): on rough ground a foot against a structure's walls
+    has contacts pushing from opposite sides, whose normal forces add up to tens of body weights
+    while the net force stays at 1-4."""
+    load = _vertical_grf(td)
     stances = stance_runs(td, force) if stances is None else stances
     peaks = [[float(load[b, s:e, leg].max()) / body_weight for s, e, leg in per_robot]
              for b, per_robot in enumerate(stances)]
