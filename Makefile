@@ -21,8 +21,9 @@ $(BIN)/activate: pyproject.toml
 train: system $(BIN)/activate
 	$(BIN)/python scripts/train.py
 
+# One pytest worker per core (pytest-xdist); a test file's tests stay on one worker (module fixtures).
 test: system $(BIN)/activate
-	$(BIN)/python -m pytest -q tests
+	$(BIN)/python -m pytest -q -n auto --dist loadfile tests
 
 clean:
 	rm -rf $(VENV)

@@ -7,12 +7,23 @@ import sys
 import time
 from pathlib import Path
 
+from hydra import compose, initialize_config_dir
+
+from b4lc_torch.trainers import make_trainer
+
 ROOT = Path(__file__).resolve().parents[1]
 QUIET = ["progress=false", "logger=none", "compile=false"]
 PSO = ["trainer=pso", "trainer.n_particles=2", "trainer.iterations=2", "trainer.time_limit=1.5",
        "trainer.base_controller=hand_tuned", "trainer.workers=1"]
 EMRL = ["trainer=emrl", "trainer.K=2", "trainer.episodes=4", "trainer.time_limit=1.5", "trainer.eval_every=0",
         "trainer.num_best=3", "trainer.base_controller=hand_tuned", "trainer.workers=1"]
+
+
+def train_here(args, run_dir) -> None:
+    """The uninterrupted reference run, in this process (no interpreter start-up)."""
+    with initialize_config_dir(config_dir=str(ROOT / "configs"), version_base=None):
+        cfg = compose("train", overrides=[*args, *QUIET, f"run_dir={run_dir}"])
+    make_trainer(cfg).train()
 
 
 def train(args, run_dir, *extra):
@@ -52,7 +63,7 @@ def resume(cmd, cwd):
 
 def test_pso_interrupted_before_and_during_an_iteration_resumes_to_the_same_run(tmp_path):
     ref, run = tmp_path / "ref", tmp_path / "run"
-    subprocess.run(train(PSO, ref), cwd=tmp_path, check=True, capture_output=True, timeout=300)
+    train_here(PSO, ref)
     cmd = train(PSO, run)
     code, err = interrupt(cmd, lambda: (run / "checkpoint.pt").is_file(), tmp_path)  # before the first
     check_interrupted(code, err, "iteration 0 of 2")
@@ -64,7 +75,7 @@ def test_pso_interrupted_before_and_during_an_iteration_resumes_to_the_same_run(
 
 def test_emrl_interrupted_during_an_update_resumes_to_the_same_run(tmp_path):
     ref, run = tmp_path / "ref", tmp_path / "run"
-    subprocess.run(train(EMRL, ref), cwd=tmp_path, check=True, capture_output=True, timeout=300)
+    train_here(EMRL, ref)
     cmd = train(EMRL, run)
     code, err = interrupt(cmd, lambda: len(rows(run / "emrl_episodes.csv")) >= 2, tmp_path)
     check_interrupted(code, err, "update 1 of 2")

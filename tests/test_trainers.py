@@ -480,8 +480,8 @@ def test_experiment_composes_to_the_settings_of_its_checkpoint(experiment, check
         cfg = compose("train", overrides=[f"experiment={experiment}"])
     ck = load_checkpoint(ROOT / "checkpoints" / checkpoint, "emrl")
     stored = dict(ck["config"]["trainer"])
-    for key, now in REMOVED_SETTINGS.items():
-        assert stored.pop(key) == now, key
+    for key, now in REMOVED_SETTINGS.items():  # in the checkpoints of runs before their removal
+        assert stored.pop(key, now) == now, key
     composed = as_dict(load_settings(EMRLSettings, cfg.trainer))
     if checkpoint == "cfv_rough_quick.pt":
         assert ck["controller_config"] == load_config(composed["base_controller"]) == load_config("hand_tuned_quick")
