@@ -39,7 +39,10 @@ def rows(path: Path) -> list[dict]:
 
 def interrupt(cmd, ready, cwd) -> tuple[int, str]:
     """Run ``cmd``, send SIGINT once ``ready()`` holds (polled), return its exit status and stderr."""
-    proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # SIGINT as at a terminal, also where this process ignores it (a pytest-xdist worker): an
+    # ignored SIGINT is inherited, and Python installs no KeyboardInterrupt handler then.
+    proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 180
     while not ready() and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)
