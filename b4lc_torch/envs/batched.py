@@ -342,17 +342,21 @@ class BipedEnv(EnvBase):
         for i, task in enumerate(self.tasks):
             task._random = np.random.RandomState(seed + i)  # dm_control tasks keep their RNG here
 
+    def _runtime_arrays(self) -> dict[str, np.ndarray]:
+        """The live arrays of :meth:`runtime_state` (written in place by :meth:`load_runtime_state`)."""
+        arrays = {"rows": self._rows, "ended": self._ended, "terminated": self._terminated,
+                  "steps": self._steps.steps, "airborne_since": self._steps._airborne_since}
+        if self._stall is not None:
+            arrays.update(stall_x0=self._stall._x0, stall_t0=self._stall._t0)
+        return arrays
+
     def runtime_state(self) -> dict[str, torch.Tensor]:
         """Everything a step or a reset reads that the constructor does not set: the robots'
         states and readings, step and stall counters, done flags, the tasks' RNGs (the next
         episodes' initial noise and terrain) and this episode's terrain. Tensors only (a
         ``weights_only`` checkpoint holds them); :meth:`load_runtime_state` puts it back, so a
         run resumed mid-episode steps on bit-identically."""
-        arrays = {"rows": self._rows, "ended": self._ended, "terminated": self._terminated,
-                  "steps": self._steps.steps, "airborne_since": self._steps._airborne_since}
-        if self._stall is not None:
-            arrays.update(stall_x0=self._stall._x0, stall_t0=self._stall._t0)
-        out = {k: torch.from_numpy(v.copy()) for k, v in arrays.items()}
+        out = {k: torch.from_numpy(v.copy()) for k, v in self._runtime_arrays().items()}
         rngs = [t.random.get_state() for t in self.tasks]  # ('MT19937', keys, pos, has_gauss, gauss)
         out["rng_keys"] = torch.from_numpy(np.stack([r[1] for r in rngs]).astype(np.int64))
         out["rng_rest"] = torch.tensor([[r[2], r[3], r[4]] for r in rngs], dtype=torch.float64)
@@ -362,11 +366,8 @@ class BipedEnv(EnvBase):
 
     def load_runtime_state(self, state: dict[str, torch.Tensor]) -> None:
         """Restore :meth:`runtime_state` (of an env built with the same arguments)."""
-        for key, array in (("rows", self._rows), ("ended", self._ended), ("terminated", self._terminated),
-                           ("steps", self._steps.steps), ("airborne_since", self._steps._airborne_since)):
+        for key, array in self._runtime_arrays().items():
             array[...] = state[key].numpy()
-        if self._stall is not None:
-            self._stall._x0[:], self._stall._t0[:] = state["stall_x0"].numpy(), state["stall_t0"].numpy()
         keys, rest = state["rng_keys"].numpy().astype(np.uint32), state["rng_rest"].tolist()
         for i, (task, model) in enumerate(zip(self.tasks, self._models)):
             task.random.set_state(("MT19937", keys[i], int(rest[i][0]), int(rest[i][1]), rest[i][2]))
