@@ -16,6 +16,17 @@ from b4lc_torch.control.presets import preset_reference
 CLI_KEY = "cli_controller"
 
 
+#: The config keys of each task's ground (``suites.biped`` task kwargs of the same names).
+GROUND_KEYS = {"rough": ("max_height", "density"), "slope": ("slope_deg",), "steps": ("step_height", "stairs")}
+
+
+def ground_kwargs(cfg) -> dict:
+    """The task kwargs of ``cfg.task``'s ground that ``cfg`` sets (keys it lacks or sets to null
+    are left to the task's defaults)."""
+    keys = GROUND_KEYS.get(cfg.task, ())
+    return {k: cfg[k] for k in keys if cfg.get(k) is not None}
+
+
 def route_controller_override(argv: list[str]) -> list[str]:
     """``controller=X`` (also ``+``/``++``) -> ``++cli_controller=X``; other arguments unchanged."""
     out = []

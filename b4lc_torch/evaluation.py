@@ -16,6 +16,7 @@ from b4lc_torch.control import load_controller
 from b4lc_torch.control.controller import B4LC
 from b4lc_torch.metrics.summary import episode_metrics, summarise_metrics
 from b4lc_torch.rollout import rollout_batch
+from suites import biped
 
 __all__ = ["EpisodeProblem", "evaluate_episodes", "run_episodes"]
 
@@ -34,8 +35,8 @@ def run_episodes(controller: B4LC | str | Path = "hand_tuned", task: str = "walk
     """
     if not isinstance(controller, B4LC):
         controller = load_controller(controller, cfv=cfv)
-    if task not in ("walk", "rough", "slope"):
-        raise ValueError(f"task must be 'walk' or 'rough', got {task!r}")
+    if task not in biped.SUITE:
+        raise ValueError(f"task must be one of {sorted(biped.SUITE)}, got {task!r}")
     kwargs = dict(env_kwargs)
     if task == "rough" and max_height is not None:
         kwargs["max_height"] = max_height

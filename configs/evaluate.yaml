@@ -1,5 +1,5 @@
 # scripts/evaluate.py: batched evaluation episodes of a B4LC controller, and the paper's Table I.
-task: walk              # walk | rough | slope
+task: walk              # walk | rough | slope | steps
 episodes: 10            # robots in one batched env; episode i is seeded seed + i
 seed: 0
 controller: hand_tuned  # preset name (b4lc_torch/presets/*.yaml) or a path to a preset YAML
@@ -12,6 +12,8 @@ baseline: null          # Table I "before" row: this preset on the same seeds (n
 max_height: 0.04        # m, terrain structures (rough only)
 density: null           # structures per m² of rough ground (null: the task's default, 1.2)
 slope_deg: 5.0          # incline (deg, > 0 uphill) after the flat start (slope only)
+step_height: -0.10      # m per step (> 0 up, < 0 down), its edge 2.5-3.5 m ahead (steps only)
+stairs: 1               # steps of step_height, 0.3 m treads (steps only; 1: a single step)
 push_force: null        # [fx, fy, fz] N on the pelvis (world frame, x forward, y left); null: no push
 push_time: 3.0          # s after each robot's cyclic walking starts (its first heel strike)
 push_duration: 0.2      # s

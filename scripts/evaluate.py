@@ -4,6 +4,7 @@
     python scripts/evaluate.py task=rough episodes=30 checkpoint=checkpoints/cfv_rough.pt
     python scripts/evaluate.py episodes=30 push_force=[300,0,0] push_time=3.0 push_duration=0.2
     python scripts/evaluate.py task=slope slope_deg=-5 episodes=30
+    python scripts/evaluate.py task=steps step_height=-0.10 episodes=30
 
 Episode i runs robot i of one batched env, seeded ``seed + i``; it ends at a fall, at ``steps``
 walking steps (success) or after ``time_limit`` s. With ``baseline=<preset>`` Table I compares it
@@ -28,7 +29,8 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 from b4lc_torch import evaluation as E  # noqa: E402
 from b4lc_torch import reports  # noqa: E402
 from b4lc_torch.cli import (  # noqa: E402
-    check_overrides, cfv_argument, preset_argument, remove_run_dir_on_error, route_controller_override)
+    check_overrides, cfv_argument, ground_kwargs, preset_argument, remove_run_dir_on_error,
+    route_controller_override)
 from b4lc_torch.metrics.table1 import paired_comparison, table1_comparison  # noqa: E402
 from b4lc_torch.perturbations import CyclicPush  # noqa: E402
 
@@ -37,13 +39,8 @@ SHIPPED_CFV = Path(__file__).resolve().parents[1] / "checkpoints" / "cfv_rough.p
 
 def problem_settings(cfg: DictConfig) -> dict:
     """The :class:`~b4lc_torch.evaluation.EpisodeProblem` of the config (task, episode end, ground)."""
-    task_kwargs = {}
-    if cfg.task == "rough" and cfg.density is not None:
-        task_kwargs["density"] = cfg.density
-    if cfg.task == "slope":
-        task_kwargs["slope_deg"] = cfg.slope_deg
     return dict(task=cfg.task, steps=cfg.steps, time_limit=cfg.time_limit, compile=cfg.compile, progress=True,
-                max_height=cfg.max_height if cfg.task == "rough" else None, **task_kwargs)
+                **ground_kwargs(cfg))
 
 
 def make_workers(cfg: DictConfig):
@@ -113,7 +110,8 @@ def main(cfg: DictConfig) -> None:
 def report(cfg: DictConfig, name: str, cfv: str | None, ablate: list, workers) -> None:
     controller, result = evaluate(name, cfg, cfv, ablate, workers)
     kind = cfv or controller.config["cfv"]["kind"]
-    slope = f" {cfg.slope_deg:+g} deg" if cfg.task == "slope" else ""
+    slope = {"slope": f" {cfg.slope_deg:+g} deg",
+             "steps": f" {cfg.stairs} x {cfg.step_height:+g} m"}.get(cfg.task, "")
     off = f", without {' and '.join(ablate)}" if ablate else ""
     print(f"{cfg.task}{slope}: {cfg.episodes} episodes, controller {name}{off}, cfv {kind}")
     if "push" in result:

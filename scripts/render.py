@@ -15,7 +15,8 @@ from omegaconf import DictConfig
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from b4lc_torch.cli import (  # noqa: E402
-    check_overrides, cfv_argument, preset_argument, remove_run_dir_on_error, route_controller_override)
+    check_overrides, cfv_argument, ground_kwargs, preset_argument, remove_run_dir_on_error,
+    route_controller_override)
 
 
 @hydra.main(config_path="../configs", config_name="render", version_base=None)
@@ -29,9 +30,8 @@ def main(cfg: DictConfig) -> None:
     except (ValueError, FileNotFoundError) as e:
         print("error: " + " ".join(str(e).split()), file=sys.stderr)
         sys.exit(2)
-    kwargs = {"max_height": cfg.max_height} if cfg.task == "rough" else {}
     frames = render_episode(controller, cfg.task, cfg.seed, cfg.seconds, cfg.fps, cfg.width,
-                            cfg.height, cfg.camera, progress=True, **kwargs)
+                            cfg.height, cfg.camera, progress=True, **ground_kwargs(cfg))
     out = to_absolute_path(cfg.output)
     os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
     save_video(frames, out, cfg.fps)

@@ -1,7 +1,7 @@
 """The ``biped`` domain: a 21-DoF, 1.8 m, 75 kg humanoid walking on flat, rough or sloped ground.
 
 Built like ``dm_control/suite/walker.py``: a ``Physics`` with named readings, one ``Task`` class,
-and tasks as functions (``walk``, ``rough``, ``slope``) registered in ``SUITE``.
+and tasks as functions (``walk``, ``rough``, ``slope``, ``steps``) registered in ``SUITE``.
 
 Actions are joint torques in N m, bounded by the actuators' ``ctrlrange`` (B4LC computes
 torques), not dm_control's benchmark convention of [-1, 1]. For learning code that expects
@@ -48,16 +48,22 @@ PATCH_DEPTH = 0.003
 _FLOOR = '<geom name="floor" type="plane" size="60 10 0.1" material="grid" contype="1" conaffinity="2"/>'
 # Slope ground: two boxes this long (half-length) and thick (half-thickness), wide as the floor.
 SLOPE_HALF_LENGTH, SLOPE_HALF_THICKNESS = 60.0, 0.5
+# Steps ground: the flat start and the last tread are boxes this long (half-length); every box is
+# this thick (half-thickness) below its top.
+STEP_HALF_LENGTH, STEP_HALF_THICKNESS = 60.0, 1.0
+MAX_STEP_HEIGHT = 0.3  # m, higher than any step a walk can take; keeps the boxes well-posed
 
 
-def get_model_and_assets(rough: bool = False, slope_deg: float = 0.0, slope_start: float = 0.0):
+def get_model_and_assets(rough: bool = False, slope_deg: float = 0.0, slope_start: float = 0.0,
+                         stairs: int = 0):
     """The MJCF string and its (empty) asset dict, as dm_control suites return them.
 
     ``rough`` makes the heightfield patch collide, just below the floor. This is decided at
     compile time: MuJoCo ignores collision filters changed on a compiled model.
     A non-zero ``slope_deg`` replaces the floor plane by a flat box up to x = ``slope_start`` and
     a box inclined by ``slope_deg`` (> 0 uphill) beyond it: a plane is a half-space, which
-    would also rise above the flat start of a downhill slope.
+    would also rise above the flat start of a downhill slope. ``stairs`` > 0 replaces it by the
+    flat start and that many step boxes, which :func:`place_steps` moves into place each episode.
     """
     with open(_XML) as f:
         xml = f.read()
@@ -66,6 +72,11 @@ def get_model_and_assets(rough: bool = False, slope_deg: float = 0.0, slope_star
                           f'pos="14 0 {-PATCH_DEPTH}" material="terrain" contype="1" conaffinity="2"')
     if slope_deg:
         xml = xml.replace(_FLOOR, _slope_geoms(np.radians(slope_deg), slope_start))
+    if stairs:
+        xml = xml.replace(_FLOOR, _step_geoms(stairs))
+        # place_steps moves world geoms after compilation, which the world body's bounding-volume
+        # tree (midphase) would not see; the broad phase reads the geoms' own bounds every step.
+        xml = xml.replace('integrator="implicitfast"/>', 'integrator="implicitfast">\n    <flag midphase="disable"/>\n  </option>')
     return xml, {}
 
 
@@ -80,6 +91,29 @@ def _slope_geoms(angle: float, start: float) -> str:
             f'size="{flat_half} 10 {thick}" {ground}/>\n'
             f'    <geom name="slope" type="box" pos="{cx} 0 {cz}" euler="0 {-angle} 0" '
             f'size="{length} 10 {thick}" {ground}/>')
+
+
+def _step_geoms(stairs: int) -> str:
+    ground = 'type="box" material="grid" contype="1" conaffinity="2"'
+    boxes = [f'<geom name="floor" {ground} size="{STEP_HALF_LENGTH} 10 {STEP_HALF_THICKNESS}"/>']
+    for k in range(1, stairs + 1):  # placeholders: place_steps sets their length and position
+        boxes.append(f'<geom name="step_{k}" {ground} size="{STEP_HALF_LENGTH} 10 {STEP_HALF_THICKNESS}"/>')
+    return "\n    ".join(boxes)
+
+
+def place_steps(model, edge: float, step_height: float, stairs: int, tread: float) -> None:
+    """Moves the ``steps`` ground of a compiled ``model`` (``mujoco.MjModel``) into place: flat
+    up to x = ``edge``, then ``stairs`` steps of ``step_height`` m (> 0 up), each ``tread`` m
+    long but the last, which goes on. The boxes abut, so a step down is a real drop."""
+    ends = [edge + k * tread for k in range(stairs)] + [edge + (stairs - 1) * tread + 2 * STEP_HALF_LENGTH]
+    starts = [edge - 2 * STEP_HALF_LENGTH] + ends[:-1]
+    for k, (x0, x1) in enumerate(zip(starts, ends)):
+        g = model.geom("floor" if k == 0 else f"step_{k}").id
+        model.geom_size[g, 0] = (x1 - x0) / 2
+        model.geom_pos[g] = ((x0 + x1) / 2, 0.0, k * step_height - STEP_HALF_THICKNESS)
+        model.geom_sameframe[g] = 0  # a geom at its body's origin would ignore geom_pos
+        model.geom_rbound[g] = np.linalg.norm(model.geom_size[g])  # the collision filters' bounds
+        model.geom_aabb[g, 3:] = model.geom_size[g]
 
 
 class Physics(mujoco.Physics):
@@ -175,6 +209,9 @@ class Biped(base.Task):
     them per m² (:func:`suites.terrain.structures`), from ``terrain_seed`` or the task's RNG.
     Slope: an incline of ``slope_deg`` degrees (> 0 uphill) from x = ``flat_length`` m on; the
     fall test then measures the pelvis height above the ground under it (:meth:`ground_height`).
+    Steps (``stairs`` > 0): flat up to an edge drawn each episode from the task's RNG, uniform in
+    ``step_range`` m, then ``stairs`` steps of ``step_height`` m (> 0 up, < 0 down) and
+    ``tread`` m; the fall test measures from the tread under the pelvis.
     """
 
     def __init__(self, max_height: float = 0.0, terrain_seed: int | None = None,
@@ -182,7 +219,8 @@ class Biped(base.Task):
                  max_pitch: float = 0.8, max_roll: float = 0.6, min_height: float = 0.6,
                  step_limit: int | None = None, stall_window: float | None = 2.0,
                  stall_distance: float = 0.2, density: float = terrain.DENSITY, rough: bool = False,
-                 slope_deg: float = 0.0, random=None):
+                 slope_deg: float = 0.0, step_height: float = 0.0, stairs: int = 0,
+                 step_range: tuple[float, float] = (2.5, 3.5), tread: float = 0.3, random=None):
         checks = {"max_height": max_height, "density": density, "v_ref": v_ref, "init_noise": init_noise,
                   "flat_length": flat_length, "max_pitch": max_pitch, "max_roll": max_roll,
                   "min_height": min_height, "stall_distance": stall_distance}
@@ -194,11 +232,14 @@ class Biped(base.Task):
                              f"got {slope_deg!r}")
         if rough and slope_deg:  # the rough patch lies on the flat floor
             raise ValueError("biped 'rough' ground is level: use the 'slope' task for slope_deg")
+        self._check_steps(step_height, stairs, step_range, tread, rough or bool(slope_deg) or max_height > 0)
         if step_limit is not None and step_limit < 1:
             raise ValueError(f"biped task kwarg 'step_limit' must be >= 1 or None, got {step_limit!r}")
         self.max_height, self.terrain_seed, self.rough = float(max_height), terrain_seed, rough
         self.v_ref, self.init_noise, self.flat_length = v_ref, init_noise, flat_length
         self.density, self.slope_deg = float(density), float(slope_deg)
+        self.step_height, self.stairs, self.tread = float(step_height), int(stairs), float(tread)
+        self.step_range, self.step_edge = (float(step_range[0]), float(step_range[1])), np.inf
         self.fall_limits = dict(max_pitch=max_pitch, max_roll=max_roll, min_height=min_height)
         if stall_window is not None and not stall_window > 0:
             raise ValueError(f"biped task kwarg 'stall_window' must be > 0 or None, got {stall_window!r}")
@@ -209,6 +250,26 @@ class Biped(base.Task):
         self.stall_detector = None if self.stall is None else readings.StallDetector(1, *self.stall)
         self.stalled = False
         super().__init__(random=random)
+
+    @staticmethod
+    def _check_steps(step_height, stairs, step_range, tread, other_ground: bool) -> None:
+        if not isinstance(stairs, (int, np.integer)) or stairs < 0:
+            raise ValueError(f"biped task kwarg 'stairs' must be an integer >= 0, got {stairs!r}")
+        if not (np.isfinite(step_height) and abs(step_height) <= MAX_STEP_HEIGHT):
+            raise ValueError(f"biped task kwarg 'step_height' must be within ±{MAX_STEP_HEIGHT} m, "
+                             f"got {step_height!r}")
+        if not stairs:
+            if step_height:
+                raise ValueError("biped task kwarg 'step_height' needs steps: use the 'steps' task")
+            return
+        if other_ground:
+            raise ValueError("biped 'steps' ground is level between its steps: no max_height or slope_deg")
+        lo, hi = step_range
+        if not 0.5 <= lo <= hi:
+            raise ValueError(f"biped task kwarg 'step_range' must be (low, high) m with 0.5 <= low <= high, "
+                             f"got {step_range!r}")
+        if not tread >= 0.2:
+            raise ValueError(f"biped task kwarg 'tread' must be >= 0.2 m (a foot is 0.26 m long), got {tread!r}")
 
     def make_terrain(self, model) -> np.ndarray | None:
         """This episode's heights: from ``terrain_seed`` if given, else from the task's RNG."""
@@ -222,8 +283,14 @@ class Biped(base.Task):
                                   density=self.density)
 
     def ground_height(self, x: np.ndarray) -> np.ndarray:
-        """Height (m) of the ground at world x (any shape): 0 up to ``flat_length``, then the slope."""
-        return np.tan(np.radians(self.slope_deg)) * np.maximum(np.asarray(x) - self.flat_length, 0.0)
+        """Height (m) of the ground at world x (any shape): 0 up to ``flat_length``, then the
+        slope; on steps, the tread's height."""
+        x = np.asarray(x)
+        height = np.tan(np.radians(self.slope_deg)) * np.maximum(x - self.flat_length, 0.0)
+        if self.stairs:
+            height = height + self.step_height * np.clip(np.floor((x - self.step_edge) / self.tread) + 1,
+                                                         0, self.stairs)
+        return height
 
     def initialize_episode(self, physics: Physics) -> None:
         self.heights = self.make_terrain(physics.model)
@@ -232,6 +299,9 @@ class Biped(base.Task):
         physics.diverged = False
         with physics.reset_context():
             standing_pose(physics, self.random, self.init_noise)
+            if self.stairs:  # drawn after the pose: a seed starts as it does on the walk task
+                self.step_edge = float(self.random.uniform(*self.step_range))
+                place_steps(physics.model.ptr, self.step_edge, self.step_height, self.stairs, self.tread)
         self.steps.reset()
         if self.stall_detector is not None:
             self.stall_detector.reset()
@@ -304,7 +374,7 @@ def _environment(task: Biped, time_limit, environment_kwargs,
     if not 0 < physics_timestep <= 0.002:
         raise ValueError(f"physics_timestep must be in (0, 0.002] s, got {physics_timestep}")
     physics = Physics.from_xml_string(*get_model_and_assets(task.rough, task.slope_deg,
-                                                            task.flat_length))
+                                                            task.flat_length, task.stairs))
     physics.model.opt.timestep = physics_timestep
     kwargs = {"control_timestep": DEFAULT_CONTROL_TIMESTEP, **(environment_kwargs or {})}
     return control.Environment(physics, task, time_limit=time_limit, **kwargs)
@@ -338,4 +408,16 @@ def slope(time_limit=DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None, s
     if (task_kwargs.get("max_height") or 0) > 0:
         raise ValueError("biped 'slope' has smooth ground: use the 'rough' task for max_height > 0")
     task = Biped(slope_deg=slope_deg, flat_length=flat_length, random=random, **task_kwargs)
+    return _environment(task, time_limit, environment_kwargs, physics_timestep)
+
+
+@SUITE.add("benchmarking")
+def steps(time_limit=DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None, step_height=-0.10,
+          stairs=1, physics_timestep=DEFAULT_PHYSICS_TIMESTEP, **task_kwargs):
+    """Flat ground up to an edge 2.5-3.5 m ahead (drawn per episode, so the feet meet it at
+    every point of the stride), then ``stairs`` steps of ``step_height`` m (> 0 up, < 0 down;
+    one step by default, a flight of stairs of ``tread`` m treads with ``stairs`` > 1)."""
+    if not stairs:
+        raise ValueError("biped 'steps' needs stairs >= 1")
+    task = Biped(step_height=step_height, stairs=stairs, random=random, **task_kwargs)
     return _environment(task, time_limit, environment_kwargs, physics_timestep)

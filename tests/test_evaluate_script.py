@@ -120,3 +120,14 @@ def test_a_baseline_equal_to_the_controller_runs_once_and_prints_no_table1(tmp_p
 def test_episodes_below_one_is_an_error_naming_episodes(tmp_path):
     proc = run(tmp_path, "episodes=0")
     assert proc.returncode == 2 and proc.stderr.strip() == "error: episodes: must be an integer >= 1, got 0"
+
+
+def test_steps_task_names_the_step_and_a_bad_height_is_a_one_line_error(tmp_path):
+    proc = run(tmp_path, "task=steps", "step_height=-0.10", "episodes=1", "steps=1", "time_limit=1.0",
+               "baseline=null")
+    assert proc.returncode == 0, proc.stderr
+    assert "steps 1 x -0.1 m: 1 episodes" in proc.stdout
+    proc = run(tmp_path, "task=steps", "step_height=0.5", "episodes=1", "baseline=null")
+    assert proc.returncode == 2
+    lines = [l for l in proc.stderr.splitlines() if l.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error:") and "'step_height'" in lines[0]

@@ -4,6 +4,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 from tensordict import TensorDict
@@ -119,16 +120,20 @@ def test_partial_reset_restarts_only_the_robots_asked_for():
     env.close()
 
 
-def test_runtime_state_continues_the_episodes_bit_identically():
-    """A fresh env given another's runtime state mid-episode on rough ground (its terrain, RNG
-    and counters included) steps on as that env does, through the next resets too."""
-    env, twin = (make_reflex_env("rough", 2, seed=seed, steps=2, max_height=0.04) for seed in (3, 4))
+@pytest.mark.parametrize("task,ground", [("rough", {"max_height": 0.04}), ("steps", {"step_height": -0.1})])
+def test_runtime_state_continues_the_episodes_bit_identically(task, ground):
+    """A fresh env given another's runtime state mid-episode on rough ground or steps (its
+    terrain, RNG and counters included) steps on as that env does, through the next resets too."""
+    env, twin = (make_reflex_env(task, 2, seed=seed, steps=2, **ground) for seed in (3, 4))
     td = env.reset()
     twin.reset()  # other terrains and initial noise than env's
     actions = torch.linspace(-20, 20, 2 * 80).reshape(80, 2)
     for a in actions[:10]:
         td = env.step_and_maybe_reset(td.set("action", a.expand(2, 2)))[1]
     twin.load_runtime_state(env.runtime_state())
+    for model, twin_model in zip(env.base._models, twin.base._models):  # the same ground
+        np.testing.assert_array_equal(model.geom_pos, twin_model.geom_pos)
+        np.testing.assert_array_equal(model.geom_size, twin_model.geom_size)
     twin_td, after_reset = td.clone(), 0
     for a in actions[10:]:
         out, td = env.step_and_maybe_reset(td.set("action", a.expand(2, 2)))

@@ -57,7 +57,7 @@ def long_trajectory(task):
 
 
 def test_registry_has_the_tasks():
-    assert {"walk", "rough", "slope"} <= set(TASKS)
+    assert {"walk", "rough", "slope", "steps"} <= set(TASKS)
 
 
 @pytest.mark.parametrize("task", TASKS)

@@ -249,6 +249,75 @@ def test_slope_fall_uses_local_ground(slope_deg, height, falls):
     assert (env.task.get_termination(env.physics) == 0.0) is falls
 
 
+@pytest.mark.parametrize("step_height,stairs", [(-0.10, 1), (0.05, 1), (0.12, 3), (-0.08, 3)])
+def test_steps_ground(step_height, stairs):
+    """Flat up to the episode's edge, then ``stairs`` treads of 0.3 m, each ``step_height`` lower
+    or higher, the last one going on; ground_height agrees with a ray everywhere."""
+    env = suites.load("biped", "steps", task_kwargs={"random": 0, "step_height": step_height,
+                                                     "stairs": stairs})
+    ts = env.reset()
+    edge = env.task.step_edge
+    assert 2.5 <= edge <= 3.5
+    for x in (-1.0, 0.0, edge - 0.01):
+        assert _ground_below(env, x) == (pytest.approx(0.0, abs=1e-9), "floor")
+    for k in range(1, stairs + 1):
+        x = edge + (k - 0.5) * 0.3
+        assert _ground_below(env, x) == (pytest.approx(k * step_height, abs=1e-9), f"step_{k}")
+    for x in (edge + stairs * 0.3 + 0.01, edge + 20.0):
+        height, name = _ground_below(env, x)
+        assert (height, name) == (pytest.approx(stairs * step_height, abs=1e-9), f"step_{stairs}")
+    for x in np.linspace(-1.0, edge + 3.0, 41):
+        assert env.task.ground_height(x) == pytest.approx(_ground_below(env, x)[0], abs=1e-9)
+    assert ts.observation["pelvis_pos"][2] > 0.9
+
+
+def test_steps_edge_is_seeded_and_the_start_is_the_walk_tasks():
+    def start(seed, task="steps"):
+        env = suites.load("biped", task, task_kwargs={"random": seed})
+        return env.reset().observation["joint_pos"], getattr(env.task, "step_edge")
+    (pose_a, edge_a), (pose_b, edge_b) = start(3), start(3)
+    assert edge_a == edge_b and np.array_equal(pose_a, pose_b)
+    assert start(4)[1] != edge_a
+    np.testing.assert_array_equal(start(3, "walk")[0], pose_a)
+
+
+def test_a_foot_lands_on_the_lower_tread():
+    """A step down is a drop: a body released above the lower tread comes to rest on it."""
+    env = suites.load("biped", "steps", task_kwargs={"random": 0, "step_height": -0.2})
+    env.reset()
+    physics = env.physics
+    physics.data.qpos[0] = env.task.step_edge + 1.0
+    physics.data.qpos[2] += 0.05  # pelvis lifted 5 cm: the robot drops 25 cm onto the tread
+    for _ in range(600):
+        physics.step()
+    lowest = min(biped._sole_bottom(physics.model.ptr, physics.data.ptr, leg) for leg in readings.LEGS)
+    assert lowest == pytest.approx(-0.2, abs=0.01)
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    ({"step_height": 0.5}, "step_height"), ({"stairs": 0}, "stairs"), ({"stairs": 1.5}, "stairs"),
+    ({"step_range": (0.2, 1.0)}, "step_range"), ({"step_range": (3.0, 2.0)}, "step_range"),
+    ({"tread": 0.1}, "tread"), ({"slope_deg": 5.0}, "level"), ({"max_height": 0.04}, "level")])
+def test_steps_bad_kwargs(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        suites.load("biped", "steps", task_kwargs=kwargs)
+
+
+def test_step_height_needs_the_steps_task():
+    with pytest.raises(ValueError, match="'steps' task"):
+        suites.load("biped", "walk", task_kwargs={"step_height": 0.05})
+
+
+@pytest.mark.parametrize("step_height,height,falls", [(-0.2, 0.7, False), (-0.2, 0.55, True),
+                                                       (0.2, 0.7, False), (0.2, 0.55, True)])
+def test_steps_fall_uses_the_tread_under_the_pelvis(step_height, height, falls):
+    env = suites.load("biped", "steps", task_kwargs={"random": 0, "step_height": step_height})
+    env.reset()
+    x = env.task.step_edge + 1.0
+    env.physics.data.qpos[0], env.physics.data.qpos[2] = x, step_height + height
+    assert (env.task.get_termination(env.physics) == 0.0) is falls
+
+
 # -- falls and divergence -----------------------------------------------------------------------
 
 def test_fallen_synthetic():

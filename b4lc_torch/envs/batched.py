@@ -66,10 +66,10 @@ class PhysicsView(Sequence):
 
 
 class BipedEnv(EnvBase):
-    """``batch_size=[num_envs]`` TorchRL env of the biped ``walk`` / ``rough`` / ``slope`` tasks.
+    """``batch_size=[num_envs]`` TorchRL env of the biped ``walk`` / ``rough`` / ``slope`` / ``steps`` tasks.
 
     Args:
-        task: ``"walk"``, ``"rough"`` or ``"slope"``.
+        task: ``"walk"``, ``"rough"``, ``"slope"`` or ``"steps"``.
         num_envs: number of simulations N.
         seed: robot i's RNG (initial-state noise, terrain) is seeded with ``seed + i``.
         control_timestep: seconds per ``step`` (a multiple of the 1 ms physics step).
@@ -301,7 +301,7 @@ class BipedEnv(EnvBase):
             self._suite_envs[i].physics.diverged = True
         terminated = (diverged | (ended_before & self._terminated)
                       | readings.fallen(obs["pelvis_pos"], obs["pelvis_rpy"], **self._fall_limits,
-                                      ground=self.tasks[0].ground_height(obs["pelvis_pos"][:, 0])))
+                                      ground=self._ground_height(obs["pelvis_pos"][:, 0])))
         if self._stall is not None:
             terminated |= self._stall.update(self._time, self._qpos[:, 0]) & ~held
         truncated = self._time >= self.time_limit - 1e-9
@@ -316,6 +316,13 @@ class BipedEnv(EnvBase):
                                  terminated=torch.from_numpy(terminated)[:, None],
                                  truncated=torch.from_numpy(truncated)[:, None],
                                  done=torch.from_numpy(done)[:, None])
+
+    def _ground_height(self, x: np.ndarray) -> np.ndarray:
+        """Ground height under each robot's world ``x`` [N]: one profile for all robots, but on
+        steps, whose edge each episode draws anew."""
+        if not self.tasks[0].stairs:
+            return self.tasks[0].ground_height(x)
+        return np.array([task.ground_height(xi) for task, xi in zip(self.tasks, x)])
 
     def _step_proc_data(self, next_tensordict_out: TensorDictBase) -> TensorDictBase:
         # _step already returns the reward and every done key in their specs' shapes and dtypes:
@@ -362,6 +369,7 @@ class BipedEnv(EnvBase):
         out["rng_rest"] = torch.tensor([[r[2], r[3], r[4]] for r in rngs], dtype=torch.float64)
         out["hfield_top"] = torch.tensor([float(m.hfield_size[0][2]) for m in self._models], dtype=torch.float64)
         out["hfield"] = torch.from_numpy(np.stack([m.hfield_data for m in self._models]).astype(np.float64))
+        out["step_edge"] = torch.tensor([t.step_edge for t in self.tasks], dtype=torch.float64)
         return out
 
     def load_runtime_state(self, state: dict[str, torch.Tensor]) -> None:
@@ -373,6 +381,9 @@ class BipedEnv(EnvBase):
             task.random.set_state(("MT19937", keys[i], int(rest[i][0]), int(rest[i][1]), rest[i][2]))
             model.hfield_size[0][2] = float(state["hfield_top"][i])
             model.hfield_data[:] = state["hfield"][i].numpy()
+            if task.stairs:
+                task.step_edge = float(state["step_edge"][i])
+                biped.place_steps(model, task.step_edge, task.step_height, task.stairs, task.tread)
         for i in self._attached_ids:
             self._write_physics(i)
 
