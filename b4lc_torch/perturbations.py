@@ -18,9 +18,13 @@ __all__ = ["CyclicPush", "DIRECTIONS"]
 
 #: Tolerance (s) of a time reading: float32 spacing near 40 s is 4 µs, the physics step 1 ms.
 TIME_TOL = 1e-5
-#: Unit push directions in the world frame (the biped walks along +x, +y is its left).
+_D = 0.5 ** 0.5
+#: Unit push directions in the world frame (the biped walks along +x, +y is its left): the four
+#: main ones, then the four diagonals.
 DIRECTIONS = {"forward": (1.0, 0.0, 0.0), "backward": (-1.0, 0.0, 0.0),
-              "left": (0.0, 1.0, 0.0), "right": (0.0, -1.0, 0.0)}
+              "left": (0.0, 1.0, 0.0), "right": (0.0, -1.0, 0.0),
+              "forward-left": (_D, _D, 0.0), "forward-right": (_D, -_D, 0.0),
+              "backward-left": (-_D, _D, 0.0), "backward-right": (-_D, -_D, 0.0)}
 
 
 def _floats(x) -> torch.Tensor | None:

@@ -1,16 +1,23 @@
-"""Push recovery and slope walking of a B4LC preset: recovery rate per push direction and force.
+"""Push recovery and slope walking of a B4LC preset: recovery rate per push direction, force and
+point of the stride.
 
     python scripts/push_sweep.py --controller hand_tuned --output docs/evidence/push_sweep_hand_tuned.json
+    python scripts/push_sweep.py --forces 300 --phase-bins 8 --slopes --output docs/evidence/push_phase.json
 
-Every cell (direction x force) runs ``--episodes`` robots (seeds seed..seed+E-1) in one batched
-env. Each robot is pushed on the pelvis for ``--duration`` s mid-step: from halfway between heel
-strikes k and k+1 of its cyclic walking (k = ``--push-step``, strike 0 starts cyclic walking), as
-measured in its own unpushed episode (the same seed walks the same until the push), timed by
+Every (direction, force) runs ``--episodes`` robots per stride phase in one batched env (seeds
+seed, seed+1, ...: phase j's robots are seeds seed+j*E..seed+(j+1)*E-1). Each robot is pushed on
+the pelvis for ``--duration`` s from a point of its stride: stride phase 0 is heel strike k of its
+cyclic walking (k = ``--push-step``, strike 0 starts cyclic walking), 0.5 the next heel strike
+(of the other leg), 1 the one after; a phase is interpolated within its step, so the default 0.25
+is halfway between strikes k and k+1 (mid-step). ``--phases`` lists the phases, ``--phase-bins
+P`` sets the P bin centres (j + 0.5) / P. The strikes are measured in the robot's own unpushed
+episode (the same seed walks the same until the push), the push timed by
 :class:`b4lc_torch.perturbations.CyclicPush`. Recovered: ``--steps`` walking steps without a fall
 (a robot that fell before its push counts as not recovered; the unpushed row shows how many).
 Slope rows: the rate of walking ``--steps`` steps on the ``slope`` task at each ``--slopes`` angle.
-``--output`` writes the JSON, a CSV of the rows beside it and the CoM-velocity figure (one force,
-per direction) as ``<output stem>.png``.
+``--output`` writes the JSON, a CSV of the rows beside it, the CoM-velocity figure (one force,
+per direction, all phases) as ``<output stem>.png`` and, with several phases, the recovery
+rate over phase and direction per force as ``<output stem>_phase.png``.
 """
 from __future__ import annotations
 
@@ -30,7 +37,7 @@ from b4lc_torch import metrics as M  # noqa: E402
 from b4lc_torch.checkpoints import CheckpointError  # noqa: E402
 from b4lc_torch.control import load_controller  # noqa: E402
 from b4lc_torch.perturbations import DIRECTIONS, TIME_TOL, CyclicPush  # noqa: E402
-from b4lc_torch.plots import plot_push_response  # noqa: E402
+from b4lc_torch.plots import plot_push_phases, plot_push_response  # noqa: E402
 
 # What the recovery test and the push timing read: stacking only these keeps 30 robots x 40 s small.
 KEYS = M.FITNESS_KEYS + (("b4lc", "phase"), ("next", "b4lc", "phase"))
@@ -43,20 +50,23 @@ def recovered(td, steps: int) -> torch.Tensor:
     return (M.walking_steps(td) >= steps) & ~M.fell(td)
 
 
-def mid_step(td, k: int) -> tuple[torch.Tensor, list[str | None]]:
-    """Per robot the time (s after its cyclic walking starts) halfway between heel strikes k and
-    k + 1 of cyclic walking (NaN if it has fewer), and the stance leg then (the leg of strike k)."""
+def stride_time(td, k: int, phase: torch.Tensor) -> tuple[torch.Tensor, list[str | None]]:
+    """Per robot the time (s after its cyclic walking starts) at stride phase ``phase[b]`` (in
+    [0, 1)) from heel strike k of cyclic walking: phase 2s + f is the fraction f of the way from
+    strike k + s to k + s + 1 (NaN if it has too few strikes); and the leg of strike k."""
     cyclic = M.cyclic_walking(td)
     strikes = M.heel_strikes(td) & cyclic[..., None]
     t = td.get("time").reshape(cyclic.shape).double()
     times, legs = torch.full((cyclic.shape[0],), float("nan"), dtype=torch.float64), []
     for b in range(cyclic.shape[0]):
         rows, leg = torch.nonzero(strikes[b], as_tuple=True)
-        if rows.numel() < k + 2:
+        step, frac = divmod(2 * float(phase[b]), 1.0)
+        s = k + int(step)
+        if rows.numel() < s + 2:
             legs.append(None)
             continue
         start = t[b, torch.nonzero(cyclic[b])[0, 0]]
-        times[b] = 0.5 * (t[b, rows[k]] + t[b, rows[k + 1]]) - start
+        times[b] = t[b, rows[s]] + frac * (t[b, rows[s + 1]] - t[b, rows[s]]) - start
         legs.append(LEGS[int(leg[k])])
     return times, legs
 
@@ -91,7 +101,11 @@ def parse_args() -> argparse.Namespace:
     p.add_argument("--directions", nargs="+", default=list(DIRECTIONS), choices=list(DIRECTIONS))
     p.add_argument("--duration", type=float, default=0.2, help="s of each push")
     p.add_argument("--push-step", type=int, default=8,
-                   help="push halfway between heel strikes k and k+1 of cyclic walking")
+                   help="heel strike k of cyclic walking that starts the stride of the pushes")
+    p.add_argument("--phases", type=float, nargs="+", default=[0.25],
+                   help="stride phases of the pushes (0: strike k, 0.5: the next strike; 0.25: mid-step)")
+    p.add_argument("--phase-bins", type=int, default=None,
+                   help="push at the centres (j + 0.5) / P of P stride-phase bins (instead of --phases)")
     p.add_argument("--slopes", type=float, nargs="*", default=[5.0, -5.0, 10.0, -10.0], help="deg (> 0 uphill)")
     p.add_argument("--steps", type=int, default=30, help="walking steps that count as recovered")
     p.add_argument("--time-limit", type=float, default=40.0, help="s per episode")
@@ -105,6 +119,12 @@ def parse_args() -> argparse.Namespace:
             p.error(f"--{name.replace('_', '-')} must be >= 1")
     if a.push_step < 0:
         p.error("--push-step must be >= 0")
+    if a.phase_bins is not None:
+        if a.phase_bins < 1:
+            p.error("--phase-bins must be >= 1")
+        a.phases = [(j + 0.5) / a.phase_bins for j in range(a.phase_bins)]
+    if not all(0.0 <= x < 1.0 for x in a.phases):
+        p.error("--phases must lie in [0, 1)")
     if not a.duration > 0 or not a.time_limit > 0:
         p.error("--duration and --time-limit must be > 0")
     return a
@@ -112,38 +132,37 @@ def parse_args() -> argparse.Namespace:
 
 def main() -> None:
     a = parse_args()
-    run = dict(task="walk", episodes=a.episodes, seed=a.seed, steps=a.steps, time_limit=a.time_limit, keys=KEYS)
+    robots = a.episodes * len(a.phases)
+    run = dict(task="walk", episodes=robots, seed=a.seed, steps=a.steps, time_limit=a.time_limit, keys=KEYS)
     cells = [(d, f) for f in a.forces for d in a.directions]
     figure_force = a.figure_force if a.figure_force in a.forces else a.forces[0]
+    phase = torch.tensor(a.phases, dtype=torch.float64).repeat_interleave(a.episodes)  # [robots]
     bar = tqdm(total=1 + len(cells) + len(a.slopes), desc="push_sweep", unit="batch")
     try:
         controller = load_controller(a.controller, cfv=a.cfv, compile=not a.no_compile)
         reference = E.run_episodes(controller, **run)
         bar.update()
-        push_time, legs = mid_step(reference, a.push_step)
+        push_time, legs = stride_time(reference, a.push_step, phase)
         rows, curves = [], {}
         start = M.cyclic_walking(reference).double().argmax(1)  # first cyclic row per robot
         t0 = reference.get("time").reshape(start.shape[0], -1).double().gather(1, start[:, None])[:, 0]
         curves["no push"] = around(reference, t0 + push_time)
         base = recovered(reference, a.steps)
-        rows.append({"kind": "no push", "direction": None, "force": 0.0, "slope_deg": None,
-                     "episodes": a.episodes, "pushed": 0, "recovered": int(base.sum()),
-                     "rate": float(base.float().mean())})
+        rows.append(row("no push", base, phase=None))
         for direction, force in cells:
             push = CyclicPush([force * c for c in DIRECTIONS[direction]], push_time, a.duration)
             td = E.run_episodes(controller, on_step=push, **run)
             ok = recovered(td, a.steps)
-            rows.append({"kind": "push", "direction": direction, "force": force, "slope_deg": None,
-                         "episodes": a.episodes, "pushed": int(push.pushed.sum()), "recovered": int(ok.sum()),
-                         "rate": float(ok.float().mean())})
+            for x in a.phases:
+                at = phase == x
+                rows.append(row("push", ok[at], direction=direction, force=force, phase=x,
+                                pushed=int(push.pushed[at].sum())))
             if force == figure_force:
                 curves[direction] = around(td, torch.where(push.pushed, push.push_start, float("nan")))
             bar.update()
         for slope in a.slopes:
             ok = recovered(E.run_episodes(controller, **dict(run, task="slope"), slope_deg=slope), a.steps)
-            rows.append({"kind": "slope", "direction": None, "force": None, "slope_deg": slope,
-                         "episodes": a.episodes, "pushed": 0, "recovered": int(ok.sum()),
-                         "rate": float(ok.float().mean())})
+            rows.append(row("slope", ok, force=None, slope_deg=slope, phase=None))
             bar.update()
     except (ValueError, FileNotFoundError, CheckpointError) as e:
         bar.close()
@@ -155,15 +174,26 @@ def main() -> None:
         write(a, rows, curves, push_time, stance, figure_force)
 
 
+def row(kind: str, ok: torch.Tensor, direction: str | None = None, force: float | None = 0.0,
+        slope_deg: float | None = None, phase: float | None = None, pushed: int = 0) -> dict:
+    """A row of the sweep: the recovery rate of the robots ``ok`` [n] (bool)."""
+    return {"kind": kind, "direction": direction, "force": force, "phase": phase, "slope_deg": slope_deg,
+            "episodes": int(ok.numel()), "pushed": pushed, "recovered": int(ok.sum()),
+            "rate": float(ok.float().mean())}
+
+
 def format_table(rows: list[dict], a: argparse.Namespace, stance: list[str]) -> str:
-    """The recovery rates: a force x direction table, the unpushed and the slope rows."""
-    cell = {(r["direction"], r["force"]): r["rate"] for r in rows if r["kind"] == "push"}
+    """The recovery rates: a force x direction table per stride phase, the unpushed and the slope rows."""
+    cell = {(r["direction"], r["force"], r["phase"]): r["rate"] for r in rows if r["kind"] == "push"}
+    width = max([10] + [len(d) + 2 for d in a.directions])
     lines = [f"push recovery of {a.controller}: {a.episodes} episodes per cell, {a.duration:g} s pushes "
-             f"mid-step {a.push_step} of cyclic walking (stance leg: {', '.join(stance) or '-'}); "
-             f"recovered = {a.steps} steps without a fall",
-             f"{'force (N)':>10}" + "".join(f"{d:>10}" for d in a.directions)]
-    for f in a.forces:
-        lines.append(f"{f:>10g}" + "".join(f"{cell[d, f]:>10.2f}" for d in a.directions))
+             f"in the stride from heel strike {a.push_step} of cyclic walking (its leg: "
+             f"{', '.join(stance) or '-'}); recovered = {a.steps} steps without a fall"]
+    for x in a.phases:
+        lines.append(f"stride phase {x:g}")
+        lines.append(f"{'force (N)':>10}" + "".join(f"{d:>{width}}" for d in a.directions))
+        for f in a.forces:
+            lines.append(f"{f:>10g}" + "".join(f"{cell[d, f, x]:>{width}.2f}" for d in a.directions))
     base = next(r for r in rows if r["kind"] == "no push")
     lines.append(f"{'no push':>10}{base['rate']:>10.2f}")
     slopes = [r for r in rows if r["kind"] == "slope"]
@@ -179,7 +209,7 @@ def write(a, rows, curves, push_time, stance, figure_force) -> None:
     times = push_time[push_time.isfinite()]
     out = {"command": "python scripts/push_sweep.py " + " ".join(sys.argv[1:]), "controller": a.controller,
            "cfv": a.cfv, "episodes": a.episodes, "seed": a.seed, "steps": a.steps, "time_limit": a.time_limit,
-           "push": {"duration": a.duration, "push_step": a.push_step, "stance_leg": stance,
+           "push": {"duration": a.duration, "push_step": a.push_step, "phases": a.phases, "stance_leg": stance,
                     "time_after_cyclic_start": {"mean": float(times.mean()) if times.numel() else None,
                                                 "min": float(times.min()) if times.numel() else None,
                                                 "max": float(times.max()) if times.numel() else None}},
@@ -193,7 +223,12 @@ def write(a, rows, curves, push_time, stance, figure_force) -> None:
     png = plot_push_response(curves, path.with_suffix(".png"), a.duration,
                              title=f"CoM velocity around a {figure_force:g} N, {a.duration:g} s push "
                                    f"({a.controller}, mean ± std)")
-    print(f"wrote {path}, {csv_path}, {png}")
+    written = [path, csv_path, png]
+    if len(a.phases) > 1:
+        written.append(plot_push_phases(rows, path.with_name(path.stem + "_phase.png"), a.directions,
+                                        title=f"push recovery over the stride ({a.controller}, "
+                                              f"{a.duration:g} s pushes, {a.episodes} robots per cell)"))
+    print("wrote " + ", ".join(str(p) for p in written))
 
 
 if __name__ == "__main__":

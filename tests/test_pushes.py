@@ -70,6 +70,40 @@ def test_evaluate_push_reaches_the_robots(tmp_path):
     assert "1 of 1 robots pushed" in proc.stdout
 
 
+def test_push_sweep_over_the_stride_writes_a_row_per_phase_and_its_figure(tmp_path):
+    out = tmp_path / "sweep.json"
+    proc = script(tmp_path, "push_sweep.py", "--no-compile", "--episodes", "1", "--forces", "300",
+                  "--directions", "forward-left", "backward", "--slopes", "--push-step", "0",
+                  "--phase-bins", "2", "--steps", "4", "--time-limit", "2.2", "--output", str(out))
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(out.read_text())
+    assert result["push"]["phases"] == [0.25, 0.75]
+    push = [r for r in result["rows"] if r["kind"] == "push"]
+    assert sorted((r["direction"], r["phase"]) for r in push) == [
+        ("backward", 0.25), ("backward", 0.75), ("forward-left", 0.25), ("forward-left", 0.75)]
+    assert all(r["episodes"] == 1 and r["pushed"] == 1 for r in push)
+    no_push = next(r for r in result["rows"] if r["kind"] == "no push")
+    assert no_push["episodes"] == 2  # one robot per phase
+    assert out.with_name("sweep_phase.png").stat().st_size > 0
+    assert "stride phase 0.75" in proc.stdout
+
+
+def test_stride_time_interpolates_within_each_step():
+    """Phase 0.25 is halfway between strikes k and k+1, 0.75 halfway between k+1 and k+2."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import push_sweep
+
+    td = E.run_episodes("hand_tuned", task="walk", episodes=1, seed=0, steps=4, time_limit=4.0,
+                        keys=push_sweep.KEYS)
+    strikes = torch.nonzero((M.heel_strikes(td) & M.cyclic_walking(td)[..., None])[0], as_tuple=True)[0]
+    t = td.get("time").reshape(1, -1)[0].double()
+    start = t[torch.nonzero(M.cyclic_walking(td)[0])[0, 0]]
+    for phase, (a, b) in [(0.0, (0, 0)), (0.25, (0, 1)), (0.75, (1, 2))]:
+        time, _ = push_sweep.stride_time(td, 0, torch.tensor([phase]))
+        expected = 0.5 * (t[strikes[a]] + t[strikes[b]]) - start
+        assert float(time[0]) == pytest.approx(float(expected))
+
+
 def test_push_sweep_writes_its_table(tmp_path):
     out = tmp_path / "docs" / "sweep.json"
     proc = script(tmp_path, "push_sweep.py", "--no-compile", "--episodes", "2", "--forces", "300",
