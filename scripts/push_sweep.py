@@ -98,7 +98,8 @@ def parse_args() -> argparse.Namespace:
     p.add_argument("--episodes", type=int, default=30, help="robots per cell (seeds seed..seed+E-1)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--forces", type=float, nargs="+", default=[200.0, 300.0, 350.0], help="N")
-    p.add_argument("--directions", nargs="+", default=list(DIRECTIONS), choices=list(DIRECTIONS))
+    p.add_argument("--directions", nargs="+", default=list(DIRECTIONS)[:4], choices=list(DIRECTIONS),
+                   help="default: the four main directions")
     p.add_argument("--duration", type=float, default=0.2, help="s of each push")
     p.add_argument("--push-step", type=int, default=8,
                    help="heel strike k of cyclic walking that starts the stride of the pushes")
