@@ -415,7 +415,8 @@ def plot_push_phases(rows: list[dict], out: str | Path, directions: list[str],
                      title: str = "push recovery over the stride") -> Path:
     """Recovery rate over stride phase (columns) and push direction (rows), one heat map per
     force, from the ``kind == "push"`` rows of ``scripts/push_sweep.py`` (each with
-    ``direction``, ``force``, ``phase``, ``rate``); each cell is labelled with its rate."""
+    ``direction``, ``force``, ``phase``, ``rate``); each cell is coloured (red 0 to green 1) and
+    labelled with its rate."""
     push = [r for r in rows if r["kind"] == "push"]
     forces = sorted({r["force"] for r in push})
     phases = sorted({r["phase"] for r in push})
@@ -424,7 +425,7 @@ def plot_push_phases(rows: list[dict], out: str | Path, directions: list[str],
     rate = {(r["direction"], r["force"], r["phase"]): r["rate"] for r in push}
     for ax, force in zip(axes, forces):
         grid = np.array([[rate.get((d, force, x), np.nan) for x in phases] for d in directions])
-        image = ax.imshow(grid, vmin=0.0, vmax=1.0, cmap="RdYlGn", aspect="auto")
+        ax.imshow(grid, vmin=0.0, vmax=1.0, cmap="RdYlGn", aspect="auto")  # red 0 to green 1
         for (i, j), v in np.ndenumerate(grid):
             ax.text(j, i, "-" if np.isnan(v) else f"{v:.2f}", ha="center", va="center", fontsize=7)
         ax.set_yticks(range(len(directions)), directions, fontsize=8)
@@ -432,7 +433,6 @@ def plot_push_phases(rows: list[dict], out: str | Path, directions: list[str],
         ax.set_ylabel(f"{force:g} N")
     axes[0].set_title(title, fontsize=9)
     axes[-1].set_xlabel("stride phase of the push (0: heel strike k, 0.5: the next one)")
-    fig.colorbar(image, ax=axes, label="recovered", shrink=0.8)
     return _save(fig, out)
 
 
