@@ -4,7 +4,7 @@
 
 A trainer checkpoint holds its run's logs (``history``). The run starts again from its recipe
 (``experiment=<name>``, the overlay in ``configs/experiment/``; a checkpoint that records its
-experiment needs no ``--experiment``) with only ``--episodes`` episodes (``trainer.episodes``) or
+experiment needs no ``--experiment``) and the checkpoint's seed, with only ``--episodes`` episodes (``trainer.episodes``) or
 ``--iterations`` iterations, in a temporary run folder; every row of its logs must equal the
 shipped run's row of the same index, wall-clock columns aside. Exits 1 if any row differs.
 """
@@ -60,7 +60,8 @@ def main() -> None:
         [f"trainer.iterations={a.iterations}"] if a.iterations else [])
     with tempfile.TemporaryDirectory() as tmp:
         run = Path(a.run_dir or Path(tmp) / "run")
-        cmd = [sys.executable, "scripts/train.py", f"experiment={experiment}", f"run_dir={run}", *budget]
+        cmd = [sys.executable, "scripts/train.py", f"experiment={experiment}", f"seed={shipped['config']['seed']}",
+               f"run_dir={run}", *budget]
         print(" ".join(cmd[1:]), flush=True)
         subprocess.run(cmd, cwd=ROOT, check=True)
         fresh = torch.load(run / "checkpoint.pt", map_location="cpu")

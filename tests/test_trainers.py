@@ -468,16 +468,17 @@ def test_default_configs_match_paper(tmp_path, no_simulation):
 REMOVED_SETTINGS = {"relative_to": "explorations", "max_episodes": None}
 
 
-@pytest.mark.parametrize("experiment, checkpoint", [("emrl_rough9cm", "cfv_rough.pt"),
-                                                    ("emrl_quick10cm", "cfv_rough_quick.pt")])
-def test_experiment_composes_to_the_settings_of_its_checkpoint(experiment, checkpoint):
+@pytest.mark.parametrize("experiment, checkpoint, seed", [("emrl_rough9cm", "cfv_rough.pt", 0),
+                                                          ("emrl_quick10cm", "cfv_rough_quick.pt", 0),
+                                                          ("emrl_paper8cm", "cfv_paper.pt", 2)])
+def test_experiment_composes_to_the_settings_of_its_checkpoint(experiment, checkpoint, seed):
     """configs/experiment/<name>.yaml over the paper's defaults gives the settings stored in the
     shipped checkpoint (cfv_rough_quick.pt's preset was named hand_tuned when it was trained: the
     controller it stores is today's hand_tuned_quick)."""
     from b4lc_torch.trainers.settings import EMRLSettings, as_dict, load_settings
 
     with initialize_config_dir(config_dir=str(CONFIGS), version_base=None):
-        cfg = compose("train", overrides=[f"experiment={experiment}"])
+        cfg = compose("train", overrides=[f"experiment={experiment}", f"seed={seed}"])
     ck = load_checkpoint(ROOT / "checkpoints" / checkpoint, "emrl")
     stored = dict(ck["config"]["trainer"])
     for key, now in REMOVED_SETTINGS.items():  # in the checkpoints of runs before their removal
@@ -490,7 +491,7 @@ def test_experiment_composes_to_the_settings_of_its_checkpoint(experiment, check
     # a key absent from the stored settings is one the shipped run did not use
     assert {k: composed[k] for k in composed if k not in stored} in (
         {}, {"return_per": "time", "clearance_scale": None, "max_clearance": 0.5})
-    assert cfg.seed == ck["config"]["seed"] == 0
+    assert cfg.seed == ck["config"]["seed"] == seed
     # the shipped reflex loads, and the overlay builds a network of its layout
     from b4lc_torch.control.reflexes.cfv import cfv_layout
 
