@@ -442,9 +442,10 @@ __all__ += ["plot_learning_curves"]
 def plot_learning_curves(runs: dict[str, str | Path], out: str | Path, group: int | None = None) -> Path:
     """Learning curves of several CFV training runs in one figure (e.g. ``trainer=emrl`` beside
     ``trainer=ppo``): per run folder (``{label: run_dir}``) the explored return of Eq. (11) per
-    group of episodes (its ``*_episodes.csv``) above, the mean-policy evaluation return (its
+    group of episodes (its ``*_episodes.csv``) above, the fraction of those episodes that fell
+    (per ``group`` episodes, 10 if None) in the middle, the mean-policy evaluation return (its
     ``*_eval.csv``, the same evaluation problem for every trainer) below, against episodes."""
-    fig, (top, bottom) = _figure_rows(2, sharex=True)
+    fig, (top, middle, bottom) = _figure_rows(3, height=7.5, sharex=True)
     for (label, run_dir), colour in zip(runs.items(), _RUN_COLOURS):
         run_dir = Path(run_dir)
         episodes = sorted(run_dir.glob("*_episodes.csv"))
@@ -453,10 +454,14 @@ def plot_learning_curves(runs: dict[str, str | Path], out: str | Path, group: in
         # An EM-RL exploration runs ``trainer.terrains`` episodes (its run config says how many):
         # the x axis counts simulated episodes for every trainer.
         per_row = _episodes_per_row(run_dir)
-        g = group_returns(read_csv(episodes[0]), group)
+        log = read_csv(episodes[0])
+        g = group_returns(log, group)
         g["episodes"] = g["episodes"] * per_row
         top.plot(g["episodes"], g["mean"], color=colour, linewidth=1.5, label=label)
         top.fill_between(g["episodes"], g["min"], g["max"], color=colour, alpha=0.15)
+        if log.get("fell") is not None:
+            f = group_returns(log, group or 10, column="fell")
+            middle.plot(f["episodes"] * per_row, f["mean"], color=colour, linewidth=1.2, label=label)
         evals = sorted(run_dir.glob("*_eval.csv"))
         e = read_csv(evals[0]) if evals else {}
         if e.get("episodes") is not None and e["episodes"].size:
@@ -464,9 +469,11 @@ def plot_learning_curves(runs: dict[str, str | Path], out: str | Path, group: in
                         label=label)
     top.set_ylabel("explored return (Eq. 11)")
     top.legend(loc="lower right", fontsize=8)
+    middle.set_ylabel(f"fell (per {group or 10} episodes)")
+    middle.set_ylim(-0.02, 1.02)
     bottom.set_ylabel("mean-policy return")
     bottom.set_xlabel("simulated episodes")
-    top.set_title("CFV reflex learning: explored and mean-policy returns")
+    top.set_title("CFV reflex learning: explored returns and falls, mean-policy returns")
     return _save(fig, Path(out))
 
 

@@ -15,6 +15,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from b4lc_torch.plots import EMRL_EVAL_CSV, mean_policy_summary, plot_learning_curves, plot_run, read_csv  # noqa: E402
 
 
+def run_labels(run_dirs: list[Path]) -> dict[str, Path]:
+    """A legend label per run folder: its name, or ``parent/name`` for all if names repeat
+    (``emrl/seed0`` beside ``ppo/seed0``)."""
+    names = [d.name for d in run_dirs]
+    unique = len(set(names)) == len(names)
+    return {(d.name if unique else f"{d.parent.name}/{d.name}"): d for d in run_dirs}
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("run_dir", type=Path, nargs="+", help="run folder(s) holding pso.csv, emrl_ or ppo_episodes.csv")
@@ -25,7 +33,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     try:
         if args.compare is not None:
-            paths = [plot_learning_curves({d.name: d for d in args.run_dir}, args.compare, group=args.group)]
+            paths = [plot_learning_curves(run_labels(args.run_dir), args.compare, group=args.group)]
         else:
             paths = [path for d in args.run_dir for path in plot_run(d, group=args.group)]
     except FileNotFoundError as err:

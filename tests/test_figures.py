@@ -102,7 +102,7 @@ def test_figures_script_unknown_preset(tmp_path):
 
 def _write_run(run_dir, prefix, returns):
     run_dir.mkdir()
-    rows = ["update,episode,return,raw_return"] + [f"{i // 2},{i},{r / 100},{r}" for i, r in enumerate(returns)]
+    rows = ["update,episode,return,raw_return,fell"] + [f"{i // 2},{i},{r / 100},{r},{i % 2}" for i, r in enumerate(returns)]
     (run_dir / f"{prefix}_episodes.csv").write_text("\n".join(rows) + "\n")
     (run_dir / f"{prefix}_eval.csv").write_text("update,episodes,return\n0,2,100.0\n1,4,150.0\n")
 
@@ -122,3 +122,14 @@ def test_learning_curves_of_two_trainers_in_one_figure(tmp_path):
     proc = subprocess.run([sys.executable, str(script), str(tmp_path / "emrl"), str(tmp_path / "nope"),
                            "--compare", str(tmp_path / "x.png")], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "nope" in proc.stderr
+
+
+def test_compared_runs_of_the_same_folder_name_keep_apart():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("plot_script", Path(__file__).resolve().parents[1] / "scripts" / "plot.py")
+    plot = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(plot)
+    dirs = [Path("outputs/emrl/seed0"), Path("outputs/ppo/seed0"), Path("outputs/emrl/seed1")]
+    assert list(plot.run_labels(dirs)) == ["emrl/seed0", "ppo/seed0", "emrl/seed1"]
+    assert list(plot.run_labels(dirs[:1] + dirs[2:])) == ["seed0", "seed1"]
