@@ -98,9 +98,11 @@ ankle:
 
 cfv:
   kind: "off"                # pi | off | path to a learned CFV checkpoint
-  kp: 83.4
-  ki: 88.5
-  max_torque: 60.0
+  # PI gains (N m per m/s, per m; clamp N m) searched for this walk on 8 cm ground:
+  #   python scripts/tune_reflexes.py --preset paper_optimized --cfv pi --gains cfv.kp cfv.ki cfv.max_torque --range cfv.kp=0:400 cfv.ki=0:300 cfv.max_torque=10:150 --task rough --max-height 0.08 --particles 10 --seeds 6 --iterations 4 --seconds 25 --seed 990000
+  kp: 153.52228609450276
+  ki: 147.03535274118593
+  max_torque: 51.122133181025944
   update_period: 0.025       # s; a new CFV action every 25 ms, held in between (paper IV-C)
 
 xcom:
