@@ -149,7 +149,7 @@ def main() -> None:
         t0 = reference.get("time").reshape(start.shape[0], -1).double().gather(1, start[:, None])[:, 0]
         curves["no push"] = around(reference, t0 + push_time)
         base = recovered(reference, a.steps)
-        rows.append(row("no push", base, phase=None))
+        rows.append(row("no push", base))
         for direction, force in cells:
             push = CyclicPush([force * c for c in DIRECTIONS[direction]], push_time, a.duration)
             td = E.run_episodes(controller, on_step=push, **run)
@@ -162,8 +162,9 @@ def main() -> None:
                 curves[direction] = around(td, torch.where(push.pushed, push.push_start, float("nan")))
             bar.update()
         for slope in a.slopes:
-            ok = recovered(E.run_episodes(controller, **dict(run, task="slope"), slope_deg=slope), a.steps)
-            rows.append(row("slope", ok, force=None, slope_deg=slope, phase=None))
+            slope_run = dict(run, task="slope", episodes=a.episodes)  # no phases: E robots
+            ok = recovered(E.run_episodes(controller, **slope_run, slope_deg=slope), a.steps)
+            rows.append(row("slope", ok, force=None, slope_deg=slope))
             bar.update()
     except (ValueError, FileNotFoundError, CheckpointError) as e:
         bar.close()

@@ -74,9 +74,6 @@ def get_model_and_assets(rough: bool = False, slope_deg: float = 0.0, slope_star
         xml = xml.replace(_FLOOR, _slope_geoms(np.radians(slope_deg), slope_start))
     if stairs:
         xml = xml.replace(_FLOOR, _step_geoms(stairs))
-        # place_steps moves world geoms after compilation, which the world body's bounding-volume
-        # tree (midphase) would not see; the broad phase reads the geoms' own bounds every step.
-        xml = xml.replace('integrator="implicitfast"/>', 'integrator="implicitfast">\n    <flag midphase="disable"/>\n  </option>')
     return xml, {}
 
 
@@ -94,11 +91,10 @@ def _slope_geoms(angle: float, start: float) -> str:
 
 
 def _step_geoms(stairs: int) -> str:
-    ground = 'type="box" material="grid" contype="1" conaffinity="2"'
-    boxes = [f'<geom name="floor" {ground} size="{STEP_HALF_LENGTH} 10 {STEP_HALF_THICKNESS}"/>']
-    for k in range(1, stairs + 1):  # placeholders: place_steps sets their length and position
-        boxes.append(f'<geom name="step_{k}" {ground} size="{STEP_HALF_LENGTH} 10 {STEP_HALF_THICKNESS}"/>')
-    return "\n    ".join(boxes)
+    """The flat start and ``stairs`` step boxes, placeholders that :func:`place_steps` sizes and places."""
+    names = ["floor"] + [f"step_{k}" for k in range(1, stairs + 1)]
+    return "\n    ".join(f'<geom name="{name}" type="box" material="grid" contype="1" conaffinity="2" '
+                          f'size="{STEP_HALF_LENGTH} 10 {STEP_HALF_THICKNESS}"/>' for name in names)
 
 
 def place_steps(model, edge: float, step_height: float, stairs: int, tread: float) -> None:
@@ -114,6 +110,9 @@ def place_steps(model, edge: float, step_height: float, stairs: int, tread: floa
         model.geom_sameframe[g] = 0  # a geom at its body's origin would ignore geom_pos
         model.geom_rbound[g] = np.linalg.norm(model.geom_size[g])  # the collision filters' bounds
         model.geom_aabb[g, 3:] = model.geom_size[g]
+    # The world body's bounding-volume tree (midphase) was built from the compiled geoms and does
+    # not follow them; the broad phase reads each geom's own bounds every step.
+    model.opt.disableflags |= mjbindings.enums.mjtDisableBit.mjDSBL_MIDPHASE
 
 
 class Physics(mujoco.Physics):
@@ -282,14 +281,15 @@ class Biped(base.Task):
         return terrain.structures(rng, nrow, ncol, sx, sy, self.max_height, self.flat_length,
                                   density=self.density)
 
-    def ground_height(self, x: np.ndarray) -> np.ndarray:
+    def ground_height(self, x: np.ndarray, edge: np.ndarray | None = None) -> np.ndarray:
         """Height (m) of the ground at world x (any shape): 0 up to ``flat_length``, then the
-        slope; on steps, the tread's height."""
+        slope; on steps, the tread's height, the steps starting at ``edge`` (broadcast with ``x``;
+        default: this episode's :attr:`step_edge`)."""
         x = np.asarray(x)
         height = np.tan(np.radians(self.slope_deg)) * np.maximum(x - self.flat_length, 0.0)
         if self.stairs:
-            height = height + self.step_height * np.clip(np.floor((x - self.step_edge) / self.tread) + 1,
-                                                         0, self.stairs)
+            edge = self.step_edge if edge is None else edge
+            height = height + self.step_height * np.clip(np.floor((x - edge) / self.tread) + 1, 0, self.stairs)
         return height
 
     def initialize_episode(self, physics: Physics) -> None:

@@ -318,11 +318,11 @@ class BipedEnv(EnvBase):
                                  done=torch.from_numpy(done)[:, None])
 
     def _ground_height(self, x: np.ndarray) -> np.ndarray:
-        """Ground height under each robot's world ``x`` [N]: one profile for all robots, but on
-        steps, whose edge each episode draws anew."""
-        if not self.tasks[0].stairs:
-            return self.tasks[0].ground_height(x)
-        return np.array([task.ground_height(xi) for task, xi in zip(self.tasks, x)])
+        """Ground height under each robot's world ``x`` [N]: one profile for all robots, the
+        steps starting at each robot's own edge (drawn anew every episode)."""
+        task = self.tasks[0]
+        edges = np.fromiter((t.step_edge for t in self.tasks), float, len(self.tasks)) if task.stairs else None
+        return task.ground_height(x, edge=edges)
 
     def _step_proc_data(self, next_tensordict_out: TensorDictBase) -> TensorDictBase:
         # _step already returns the reward and every done key in their specs' shapes and dtypes:
