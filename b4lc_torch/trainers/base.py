@@ -212,12 +212,13 @@ class Trainer:
         :meth:`finish`. SIGINT or SIGTERM stops the step under way and raises :class:`Interrupted`;
         the checkpoint on disk is the last completed step's."""
         total = self.progress_total
-        if not self.checkpoint_path.is_file():
-            self.save_checkpoint()
-        bar = make_progress(total, min(self.progress_done, total), self.kind, self.run.progress)
+        bar = None
         try:
             try:
-                with _sigterm_interrupts():
+                with _sigterm_interrupts():  # from the first write: a signal any time after it is handled
+                    if not self.checkpoint_path.is_file():
+                        self.save_checkpoint()
+                    bar = make_progress(total, min(self.progress_done, total), self.kind, self.run.progress)
                     self.start()
                     while not self.done():
                         out = self.step()
@@ -228,7 +229,8 @@ class Trainer:
                 raise Interrupted(self.kind, self.step_name, self.iteration, self.total_steps,
                                   self.checkpoint_path) from None
             finally:
-                bar.close()
+                if bar is not None:
+                    bar.close()
                 self.logger.close()
                 self.stop()
             return self.finish()
