@@ -186,3 +186,16 @@ def test_ablate_zeroes_the_motor_pattern_amplitude_only():
     assert load_controller("hand_tuned", ablate_units=["leg_propel"]).motor_patterns.params[2] == 0.0
     with pytest.raises(ValueError, match="unknown motor pattern 'knee'"):
         ablate(base, ["knee"])
+
+
+def test_pi_cfv_clamps_dorsi_flexion_at_max_torque_and_plantar_flexion_at_max_brake():
+    from b4lc_torch.control.reflexes.cfv import PICFV, make_cfv
+
+    error = torch.tensor([[1.0], [-1.0], [0.1]])  # too fast, too slow, a little too fast
+    state, integral = torch.zeros(3, 2, 3), torch.zeros(3, 1)
+    symmetric = PICFV(kp=100.0, ki=0.0, max_torque=60.0)(state, error, integral)
+    assert torch.equal(symmetric, torch.tensor([[60.0, 60.0], [-60.0, -60.0], [10.0, 10.0]]))
+    cfg = load_config("hand_tuned")
+    cfg["cfv"].update(kp=100.0, ki=0.0, max_torque=60.0, max_brake=0.0)
+    one_sided = make_cfv(cfg, "pi")(state, error, integral)  # the preset key reaches the reflex
+    assert torch.equal(one_sided, torch.tensor([[0.0, 0.0], [-60.0, -60.0], [0.0, 0.0]]))

@@ -36,7 +36,7 @@ PRESET_KEYS = {
 }
 OPTIONAL_KEYS = {"phases": ("min_double_support",), "knee": ("c_ground",),
                  "foot_placement": ("retraction", "max_angle"),
-                 "ankle": ("stance_angle", "propel_angle", "kp_propel")}
+                 "ankle": ("stance_angle", "propel_angle", "kp_propel"), "cfv": ("max_brake",)}
 
 
 def check_preset(config: dict) -> None:

@@ -38,19 +38,21 @@ class PICFV(nn.Module):
     """Control Forward Velocity, PI baseline: ankle torque against the forward-velocity error.
 
     Too fast -> plantar-flexion (positive) slows the body's pendulum motion over the stance foot,
-    too slow -> dorsi-flexion. Same interface as the learned CFV (``forward(state, error,
-    integral) -> [B, 2]``); the state (CoM position, CoM velocity, stance progress per leg) is
-    unused here.
+    too slow -> dorsi-flexion. The torque is at most ``max_torque`` N m either way; ``max_brake``
+    (default ``max_torque``) caps the plantar-flexion alone: 0 gives a reflex that only speeds a
+    slow body up. Same interface as the learned CFV (``forward(state, error, integral) -> [B, 2]``);
+    the state (CoM position, CoM velocity, stance progress per leg) is unused here.
     """
 
-    def __init__(self, kp: float, ki: float, max_torque: float):
+    def __init__(self, kp: float, ki: float, max_torque: float, max_brake: float | None = None):
         super().__init__()
         self.kp, self.ki, self.max_torque = kp, ki, max_torque
+        self.max_brake = max_torque if max_brake is None else max_brake
 
     def forward(self, state: Tensor, error: Tensor, integral: Tensor) -> Tensor:
         del state
-        tau = (self.kp * error + self.ki * integral).clamp(-self.max_torque, self.max_torque)
-        return tau.expand(-1, 2)
+        tau = torch.maximum(self.kp * error + self.ki * integral, -torch.as_tensor(self.max_torque))
+        return torch.minimum(tau, torch.as_tensor(self.max_brake)).expand(-1, 2)
 
 
 class CFVSlot(nn.Module):
@@ -156,7 +158,7 @@ def make_cfv(config: dict, kind: str | None = None) -> nn.Module | None:
         return None
     if kind == "pi":
         c = config["cfv"]
-        return PICFV(c["kp"], c["ki"], c["max_torque"])
+        return PICFV(c["kp"], c["ki"], c["max_torque"], c.get("max_brake"))
     if kind.endswith(".pt"):
         return load_cfv_checkpoint(kind)
     raise ValueError(f"cfv {kind!r}: expected 'pi', 'off' or the path of a learned CFV checkpoint (.pt)")
